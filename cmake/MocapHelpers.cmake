@@ -1,0 +1,23 @@
+# mocap_add_plugin(KIND NAME SOURCES ...): a runtime-loaded plugin library
+# <build>/plugins/mocap_<kind>_<name>.so linked against the framework.
+function(mocap_add_plugin kind name)
+  set(target mocap_${kind}_${name})
+  add_library(${target} MODULE ${ARGN})
+  target_link_libraries(${target} PRIVATE mocap_framework mocap_flags)
+  set_target_properties(${target} PROPERTIES
+    PREFIX ""
+    LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/plugins)
+  add_dependencies(mocap_plugins ${target})
+endfunction()
+
+# mocap_add_test(NAME SOURCES ... [LIBS ...]): a GoogleTest executable registered with ctest.
+function(mocap_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE mocap_framework mocap_flags GTest::gtest_main ${ARG_LIBS})
+  target_compile_definitions(${name} PRIVATE
+    MOCAP_PLUGIN_DIR="${CMAKE_BINARY_DIR}/plugins"
+    MOCAP_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    MOCAP_BINARY_DIR="${CMAKE_BINARY_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "MOCAP_PLUGIN_PATH=")
+endfunction()

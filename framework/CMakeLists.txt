@@ -1,0 +1,53 @@
+# The framework library: interfaces (the plugin ABI) and the shared machinery.
+execute_process(COMMAND git rev-parse --short HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                OUTPUT_VARIABLE MOCAP_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT MOCAP_GIT_COMMIT)
+  set(MOCAP_GIT_COMMIT unknown)
+endif()
+
+add_library(mocap_framework SHARED
+  src/body_model.cc
+  src/camera.cc
+  src/config.cc
+  src/decomposition.cc
+  src/edge_prior.cc
+  src/experiment.cc
+  src/interfaces.cc
+  src/io.cc
+  src/mesh.cc
+  src/metric.cc
+  src/observation.cc
+  src/particles.cc
+  src/registry.cc
+  src/render.cc
+  src/sequence.cc
+  src/skeleton.cc
+  src/synth.cc)
+target_include_directories(mocap_framework PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(mocap_framework
+  PUBLIC Eigen3::Eigen ${OpenCV_LIBS} nlohmann_json::nlohmann_json TBB::tbb
+  PRIVATE mocap_flags Boost::filesystem ${CMAKE_DL_LIBS} Threads::Threads)
+target_include_directories(mocap_framework PUBLIC ${OpenCV_INCLUDE_DIRS})
+target_compile_definitions(mocap_framework PRIVATE MOCAP_GIT_COMMIT="${MOCAP_GIT_COMMIT}")
+# The framework's symbols are the plugins' API: default visibility here only.
+set_target_properties(mocap_framework PROPERTIES CXX_VISIBILITY_PRESET default VISIBILITY_INLINES_HIDDEN OFF)
+
+add_executable(mocap cli/main.cc cli/commands.cc cli/report.cc cli/bench.cc)
+target_link_libraries(mocap PRIVATE mocap_framework mocap_flags Boost::program_options)
+set_target_properties(mocap PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+if(MOCAP_BUILD_TESTS)
+  mocap_add_test(framework_tests SOURCES
+    src/camera_test.cc
+    src/config_test.cc
+    src/edge_prior_test.cc
+    src/metric_test.cc
+    src/observation_test.cc
+    src/particles_test.cc
+    src/render_test.cc
+    src/sequence_test.cc
+    src/skeleton_test.cc
+    src/synth_test.cc
+    ${CMAKE_SOURCE_DIR}/plugins/models/cone_body/cone_body.cc  # a concrete body for synth_test
+    LIBS Ceres::ceres)
+endif()

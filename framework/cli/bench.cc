@@ -1,0 +1,142 @@
+// `mocap bench`: microseconds per pose evaluation per camera and seconds per frame, measured on
+// a sequence (by default a small synthetic one). Speed lives here, never in unit tests.
+#include <chrono>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <random>
+
+#include "commands.h"
+#include "mocap/experiment.h"
+#include "mocap/likelihood.h"
+#include "mocap/metric.h"
+#include "mocap/search.h"
+#include "mocap/sequence.h"
+
+namespace po = boost::program_options;
+namespace fs = std::filesystem;
+
+namespace mocap::cli {
+namespace {
+
+double Seconds(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+const Json& Options(const Json& block) {
+  static const Json* empty = new Json(Json::object());
+  auto it = block.find("options");
+  return it == block.end() ? *empty : *it;
+}
+
+}  // namespace
+
+int Bench(const std::vector<std::string>& args) {
+  CommonOptions common;
+  std::string manifest_path, data_dir = "/tmp/mocap_bench_sequence";
+  std::vector<std::string> sets;
+  int frames = 3, poses = 200;
+  po::options_description desc("options");
+  desc.add_options()
+      ("manifest", po::value(&manifest_path), "manifest whose model, likelihood and search (every grid "
+       "configuration's first repeat) are timed; default: cone_body + ocm + isa 10x100")
+      ("set", po::value(&sets)->composing(), "edit the manifest: /json/pointer=value")
+      ("frames", po::value(&frames)->default_value(3), "frames tracked per configuration")
+      ("poses", po::value(&poses)->default_value(200), "poses per likelihood batch")
+      ("data", po::value(&data_dir)->default_value(data_dir), "where the default sequence is synthesized");
+  common.Add(&desc);
+  po::positional_options_description pos;
+  pos.add("manifest", 1);
+  po::variables_map vm;
+  if (!Parse(args, desc, pos, &vm, "usage: mocap bench [MANIFEST] [--frames N] [--poses N]\n"
+             "Times pose evaluation (us per pose per camera) and tracking (s per frame)."))
+    return 0;
+  auto limit = common.LimitThreads();
+  auto registry = common.LoadRegistry();
+  Json manifest;
+  if (manifest_path.empty()) {
+    manifest = {{"name", "bench"},
+                {"dataset", {{"path", data_dir}, {"synthesize", {{"frames", frames + 1}, {"seed", 7}}}}},
+                {"model", {{"type", "cone_body"}}},
+                {"likelihood", {{"type", "ocm"}}},
+                {"search", Json::array({{{"type", "isa"}, {"options", {{"layers", 10}, {"particles", 100}}}}})}};
+    for (const auto& s : sets) ApplyOverride(&manifest, s);
+  } else {
+    manifest = LoadManifest(manifest_path, sets);
+  }
+  const Json build = BuildInfo();
+  std::cout << "mocap bench  " << build["mocap_version"].get<std::string>() << " (" << build["git_commit"].get<std::string>()
+            << ")  host " << build["host"].get<std::string>() << "  cpu " << build["cpu"].get<std::string>()
+            << "  threads " << (common.threads > 0 ? std::to_string(common.threads) : "all") << "\n";
+  std::vector<RunSpec> runs = ExpandRuns(manifest);
+  std::set<std::string> seen;
+  for (const RunSpec& run : runs) {
+    if (!seen.insert(run.config + "|" + run.manifest["dataset"]["path"].get<std::string>()).second) continue;
+    const Json& m = run.manifest;
+    const std::string seq_dir = EnsureDataset(m, *registry, true);
+    SequenceReader seq(seq_dir);
+    auto model = registry->CreateModel(m["model"]["type"], ConfigNode(Options(m["model"]), "/model/options"), "/model/type");
+    auto lik = registry->CreateLikelihood(m["likelihood"]["type"], ConfigNode(Options(m["likelihood"]), "/likelihood/options"), "/likelihood/type");
+    std::vector<std::shared_ptr<SearchStage>> stages;
+    std::int64_t samples = 0;
+    for (size_t i = 0; i < m["search"].size(); ++i) {
+      stages.push_back(registry->CreateSearch(m["search"][i]["type"], ConfigNode(Options(m["search"][i]), "/search/options"), "/search/type"));
+      samples += stages.back()->SamplesPerFrame();
+    }
+    const int nc = static_cast<int>(seq.cameras().size());
+    FrameInput input;
+    input.cameras = seq.cameras();
+    for (int c = 0; c < nc; ++c) input.backgrounds.push_back(seq.Background(c));
+    auto load = [&](int f) {
+      input.frame = f;
+      input.images.clear();
+      for (int c = 0; c < nc; ++c) input.images.push_back(seq.Image(f, c));
+    };
+    load(0);
+    const State truth = seq.states()[0];
+    auto t0 = std::chrono::steady_clock::now();
+    lik->PrepareFrame(input, *model, truth);
+    const double prepare = Seconds(t0);
+    std::mt19937_64 rng(1);
+    std::normal_distribution<double> g(0.0, 0.05);
+    std::vector<State> batch(poses, truth);
+    for (State& s : batch) {
+      for (int d = 0; d < s.size(); ++d) s[d] += (d < 3 ? 600 : 1) * g(rng);
+      model->ReflectIntoLimits(&s);
+    }
+    CostBatch costs;
+    lik->Evaluate(batch, &costs);  // warm-up (thread-local buffers)
+    t0 = std::chrono::steady_clock::now();
+    const int reps = 3;
+    for (int r = 0; r < reps; ++r) lik->Evaluate(batch, &costs);
+    const double per_pose = Seconds(t0) / (reps * poses);
+    // Tracking: `frames` frames from the ground truth of frame 0, constant position.
+    SearchContext ctx(*model, *lik, run.seed);
+    State x = truth;
+    double track = 0;
+    std::vector<double> errors;
+    const int nf = std::min(frames, seq.header().frame_count);
+    const EndpointRegistration reg(*model, truth, seq.endpoints()[0]);
+    for (int f = 0; f < nf; ++f) {
+      load(f);
+      t0 = std::chrono::steady_clock::now();
+      lik->PrepareFrame(input, *model, x);
+      for (auto& s : stages) x = s->Run(x, ctx);
+      track += Seconds(t0);
+      errors.push_back(AbsoluteError(reg.Apply(x), seq.endpoints()[f]));
+    }
+    std::cout << std::fixed << std::setprecision(1) << "[" << (run.config.empty() ? run.name : run.config) << "] "
+              << m["model"]["type"].get<std::string>() << " + " << m["likelihood"]["type"].get<std::string>()
+              << ", " << nc << " cameras " << seq.header().width << "x" << seq.header().height
+              << ", " << model->RestMesh().triangles.size() << " triangles\n"
+              << "  prepare frame        " << std::setprecision(1) << prepare * 1e3 << " ms\n"
+              << "  pose evaluation      " << std::setprecision(1) << per_pose * 1e6 / nc
+              << " us per pose per camera (" << per_pose * 1e6 << " us per pose, batches of " << poses << ")\n"
+              << "  tracking             " << std::setprecision(2) << track / nf << " s per frame at "
+              << samples << " samples per frame (" << nf << " frames, mean error "
+              << std::setprecision(1) << Summarize(errors).mean << " mm)\n";
+  }
+  return 0;
+}
+
+}  // namespace mocap::cli

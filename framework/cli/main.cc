@@ -1,0 +1,58 @@
+// The `mocap` command: run, check, synth, plugins, report, bench.
+#include <tbb/global_control.h>
+
+#include <boost/program_options.hpp>
+#include <iostream>
+#include <memory>
+
+#include "commands.h"
+#include "mocap/config.h"
+
+namespace po = boost::program_options;
+
+namespace {
+
+const char* kUsage =
+    "mocap: model-based multi-view markerless human motion capture\n"
+    "\n"
+    "usage: mocap <command> [options]   (mocap <command> --help for each)\n"
+    "\n"
+    "commands:\n"
+    "  run MANIFEST      track the manifest's sequence(s) and evaluate against ground truth\n"
+    "  check MANIFEST    validate a manifest and every plugin block; runs nothing\n"
+    "  synth [CONFIG]    write a synthetic multi-view sequence (--out DIR)\n"
+    "  plugins           list the plugins found, with kind, file and options\n"
+    "  report OUT        print the table of an experiment's results\n"
+    "  bench             time pose evaluation and tracking on a synthetic sequence\n"
+    "\n"
+    "common options: --plugin-dir DIR (repeatable; also $MOCAP_PLUGIN_PATH), --threads N\n";
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
+    std::cout << kUsage;
+    return argc < 2 ? 2 : 0;
+  }
+  const std::string command = argv[1];
+  std::vector<std::string> args(argv + 2, argv + argc);
+  try {
+    if (command == "run") return mocap::cli::Run(args);
+    if (command == "check") return mocap::cli::Check(args);
+    if (command == "synth") return mocap::cli::Synth(args);
+    if (command == "plugins") return mocap::cli::Plugins(args);
+    if (command == "report") return mocap::cli::Report(args);
+    if (command == "bench") return mocap::cli::Bench(args);
+    std::cerr << "mocap: unknown command \"" << command << "\"\n\n" << kUsage;
+    return 2;
+  } catch (const po::error& e) {
+    std::cerr << "mocap " << command << ": " << e.what() << " (see mocap " << command << " --help)\n";
+    return 2;
+  } catch (const mocap::ConfigError& e) {
+    std::cerr << "mocap " << command << ": error: " << e.what() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "mocap " << command << ": error: " << e.what() << "\n";
+    return 1;
+  }
+}

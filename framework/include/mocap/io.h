@@ -1,0 +1,18 @@
+// Small file helpers: atomic writes, clear errors.
+#pragma once
+
+#include <functional>
+#include <string>
+
+namespace mocap {
+
+// Writes `contents` to `path` through a temporary file in the same folder and a rename, so a
+// crash never leaves a half-written file. Throws std::runtime_error naming the path.
+void WriteFileAtomic(const std::string& path, const std::string& contents);
+// Same, but lets `write` produce the file at the temporary path (for cv::imwrite and the like).
+void WriteFileAtomicWith(const std::string& path,
+                         const std::function<void(const std::string& tmp_path)>& write);
+// Whole file as a string; throws std::runtime_error("PATH: cannot read") when missing.
+std::string ReadFile(const std::string& path);
+
+}  // namespace mocap

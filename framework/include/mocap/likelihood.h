@@ -1,0 +1,57 @@
+// The likelihood interface: scores a batch of poses against one frame's images.
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <memory>
+#include <vector>
+
+#include "mocap/body_model.h"
+#include "mocap/camera.h"
+#include "mocap/types.h"
+
+namespace mocap {
+
+// One frame of a multi-view sequence as the likelihood sees it.
+struct FrameInput {
+  int frame = 0;
+  std::vector<Camera> cameras;
+  std::vector<cv::Mat> images;       // 8-bit BGR, one per camera
+  std::vector<cv::Mat> backgrounds;  // 8-bit BGR, one per camera
+};
+
+// Costs (negative log likelihoods up to a constant) of a batch of N poses.
+struct CostBatch {
+  Eigen::VectorXd total;  // N: the overall cost psi(X) (paper Eq. 3, mean over cameras)
+  // N x L: the per-link conditional cost phi_l(X) (Eq. 7), raw (no torso augmentation; see
+  // decomposition.h). Empty (0 columns) for likelihoods that do not decompose.
+  Eigen::MatrixXd link;
+};
+
+// Observation features of one camera, for pictures and diagnostics.
+struct ObservationView {
+  cv::Mat foreground;               // CV_8U
+  std::vector<Fragment> fragments;  // O^c, `link` = most probable label under the edge prior
+  Eigen::VectorXd camera_weights;   // L: P(c|l) of this camera (Eq. 5); empty if not decomposed
+};
+
+class Likelihood {
+ public:
+  Likelihood() = default;
+  Likelihood(const Likelihood&) = delete;
+  Likelihood& operator=(const Likelihood&) = delete;
+  virtual ~Likelihood();
+
+  // Extracts the frame's observations and everything that depends only on the frame and on the
+  // prior estimate `prior` (X-bar, the prediction; paper §3.4). Called once per frame.
+  virtual void PrepareFrame(const FrameInput& frame, const BodyModel& model,
+                            const State& prior) = 0;
+  // Scores `poses` (after PrepareFrame). Uses the cores it is given (TBB); the result does not
+  // depend on the thread count. Fills both members of `out` when decomposable().
+  virtual void Evaluate(const std::vector<State>& poses, CostBatch* out) const = 0;
+  // Whether Evaluate fills per-link costs.
+  virtual bool decomposable() const = 0;
+  // Features of camera `c` of the prepared frame.
+  virtual ObservationView Observation(int c) const = 0;
+};
+
+}  // namespace mocap

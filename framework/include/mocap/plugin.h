@@ -1,0 +1,47 @@
+// The plugin ABI. Every plugin library exports exactly two symbols:
+//   mocap_plugin_info    -> const PluginInfo* ()                 (read first, always safe)
+//   mocap_create_<kind>  -> <Kind>* (const ConfigNode& options)  (only after the checks pass)
+// The registry refuses a library whose ABI version or PluginInfo size differs from the host's,
+// checks the kind before it looks up the factory, and refuses two plugins of one name.
+#pragma once
+
+#include <cstdint>
+
+#include "mocap/config.h"
+
+// Bump whenever an interface header (body_model.h, likelihood.h, search.h, config.h, types.h,
+// camera.h) changes in a way that alters layout or vtables.
+#define MOCAP_PLUGIN_ABI_VERSION 1
+
+#define MOCAP_EXPORT __attribute__((visibility("default")))
+
+namespace mocap {
+
+struct PluginInfo {
+  std::uint32_t abi_version;   // MOCAP_PLUGIN_ABI_VERSION the plugin was built with
+  std::uint32_t struct_size;   // sizeof(PluginInfo) at build time
+  const char* kind;            // "model", "likelihood" or "search"
+  const char* name;            // the manifest's "type"
+  const char* summary;         // one line for `mocap plugins`
+  const char* options_help;    // "key (default): meaning" lines, '\n'-separated
+  const char* fingerprint;     // compiler + build date, for provenance records
+};
+
+}  // namespace mocap
+
+#define MOCAP_STRINGIFY2(x) #x
+#define MOCAP_STRINGIFY(x) MOCAP_STRINGIFY2(x)
+
+// Defines the two exported symbols of a plugin. `Class` must have a constructor taking
+// (const mocap::ConfigNode& options) that validates the block and throws ConfigError.
+#define MOCAP_DEFINE_PLUGIN(KIND, Interface, Class, NAME, SUMMARY, OPTIONS_HELP)              \
+  extern "C" MOCAP_EXPORT const mocap::PluginInfo* mocap_plugin_info() {                      \
+    static const mocap::PluginInfo info{MOCAP_PLUGIN_ABI_VERSION, sizeof(mocap::PluginInfo), \
+                                        KIND, NAME, SUMMARY, OPTIONS_HELP,                    \
+                                        "gcc " __VERSION__ " " __DATE__ " " __TIME__};        \
+    return &info;                                                                             \
+  }                                                                                           \
+  extern "C" MOCAP_EXPORT mocap::Interface* mocap_create_##Interface(                          \
+      const mocap::ConfigNode& o) {                                                           \
+    return new Class(o);                                                                      \
+  }

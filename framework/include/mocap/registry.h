@@ -1,0 +1,62 @@
+// Finds, checks and loads plugin libraries at run time (Boost.DLL).
+#pragma once
+
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "mocap/config.h"
+#include "mocap/plugin.h"
+
+namespace mocap {
+
+class BodyModel;
+class Likelihood;
+class SearchStage;
+
+struct PluginRecord {
+  std::string kind, name, summary, options_help, fingerprint;
+  std::string file;  // absolute path of the library
+};
+
+// Every object created through the registry holds a reference to its library, so it may outlive
+// the registry: the library is unloaded only after the last such object is gone.
+class PluginRegistry {
+ public:
+  PluginRegistry();
+  ~PluginRegistry();
+  PluginRegistry(const PluginRegistry&) = delete;
+  PluginRegistry& operator=(const PluginRegistry&) = delete;
+
+  // Scans a directory (recursively) for files named `mocap_*.so`. Throws std::runtime_error for
+  // a library with a mismatching ABI ("FILE: plugin ABI version 2, this mocap expects 1") or a
+  // duplicate name ("plugin "ocm" is defined twice: FILE_A and FILE_B").
+  void AddDirectory(const std::string& dir);
+  // Loads one library file (same checks).
+  void AddLibrary(const std::string& file);
+  // The default search path: $MOCAP_PLUGIN_PATH (':'-separated) and then the plugins folder
+  // installed next to the executable (build tree: <build>/plugins).
+  static std::vector<std::string> DefaultDirectories();
+
+  const std::vector<PluginRecord>& plugins() const { return records_; }
+  const PluginRecord* Find(const std::string& kind, const std::string& name) const;
+
+  // Create objects; `options` is the plugin's options block. Unknown names throw ConfigError at
+  // `type_pointer` listing the plugins of that kind.
+  std::shared_ptr<BodyModel> CreateModel(const std::string& name, const ConfigNode& options,
+                                         const std::string& type_pointer) const;
+  std::shared_ptr<Likelihood> CreateLikelihood(const std::string& name, const ConfigNode& options,
+                                               const std::string& type_pointer) const;
+  std::shared_ptr<SearchStage> CreateSearch(const std::string& name, const ConfigNode& options,
+                                            const std::string& type_pointer) const;
+
+ private:
+  struct Loaded;
+  const Loaded& Get(const std::string& kind, const std::string& name,
+                    const std::string& type_pointer) const;
+  std::vector<PluginRecord> records_;
+  std::map<std::string, std::shared_ptr<Loaded>> by_key_;  // "kind/name"
+};
+
+}  // namespace mocap

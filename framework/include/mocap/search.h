@@ -1,0 +1,59 @@
+// The search-stage interface: one stochastic (or local) optimiser run per frame.
+#pragma once
+
+#include <cstdint>
+#include <random>
+#include <vector>
+
+#include "mocap/body_model.h"
+#include "mocap/likelihood.h"
+
+namespace mocap {
+
+// What a search stage may use, and where it reports. Not thread-safe; one per run.
+class SearchContext {
+ public:
+  SearchContext(const BodyModel& model, const Likelihood& likelihood, std::uint64_t seed)
+      : model_(model), likelihood_(likelihood), rng_(seed) {}
+
+  const BodyModel& model() const { return model_; }
+  const Likelihood& likelihood() const { return likelihood_; }
+  std::mt19937_64& rng() { return rng_; }
+
+  // Scores a batch and counts the evaluations.
+  void Evaluate(const std::vector<State>& poses, CostBatch* out) {
+    likelihood_.Evaluate(poses, out);
+    evaluations_ += static_cast<std::int64_t>(poses.size());
+  }
+  // Each layer (or iteration) reports the ensemble mean of the overall cost psi (paper Fig. 6a).
+  void RecordLayer(double mean_cost) { layer_costs_.push_back(mean_cost); }
+
+  std::int64_t evaluations() const { return evaluations_; }
+  const std::vector<double>& layer_costs() const { return layer_costs_; }
+  void ResetFrameStats() {
+    evaluations_ = 0;
+    layer_costs_.clear();
+  }
+
+ private:
+  const BodyModel& model_;
+  const Likelihood& likelihood_;
+  std::mt19937_64 rng_;
+  std::int64_t evaluations_ = 0;
+  std::vector<double> layer_costs_;
+};
+
+class SearchStage {
+ public:
+  SearchStage() = default;
+  SearchStage(const SearchStage&) = delete;
+  SearchStage& operator=(const SearchStage&) = delete;
+  virtual ~SearchStage();
+
+  // Refines `start` (the prediction, or the previous stage's estimate) and returns the estimate.
+  virtual State Run(const State& start, SearchContext& context) = 0;
+  // Evaluations one call makes (for samples_per_frame), independent of the data.
+  virtual std::int64_t SamplesPerFrame() const = 0;
+};
+
+}  // namespace mocap

@@ -1,0 +1,79 @@
+// The on-disk multi-view sequence layout (modelled on HumanEva) with a reader and a writer.
+//
+//   SEQ/sequence.json                  header: fps, frame_count, cameras, model, image_format
+//   SEQ/calibration/<camera>.cal       HumanEva .cal (see camera.h)
+//   SEQ/background/<camera>.png        the empty scene as seen by the camera
+//   SEQ/images/<camera>/<frame:05>.png frame images, frames numbered from 0
+//   SEQ/ground_truth/endpoints.csv     frame, then the 20 HumanEva endpoints x,y,z (mm)
+//   SEQ/ground_truth/states.csv        frame, then the generating model's state vector
+//
+// Every error names the file (and frame) that is missing or malformed.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "mocap/body_model.h"
+#include "mocap/camera.h"
+
+namespace mocap {
+
+struct SequenceHeader {
+  std::string name;
+  double fps = 60.0;
+  int frame_count = 0;
+  std::vector<std::string> camera_names;
+  int width = 656, height = 490;
+  nlohmann::json model;          // {"type": ..., "options": {...}} of the generating model
+  std::string image_format = "png";
+  nlohmann::json extra;          // free-form provenance (synth options, seed, ...)
+};
+
+class SequenceReader {
+ public:
+  // Reads and checks the header, calibrations and ground truth; images are read lazily.
+  explicit SequenceReader(const std::string& dir);
+
+  const SequenceHeader& header() const { return header_; }
+  const std::vector<Camera>& cameras() const { return cameras_; }
+  const std::string& dir() const { return dir_; }
+  // 8-bit BGR images; throw std::runtime_error naming the file and frame if unreadable.
+  cv::Mat Image(int frame, int camera) const;
+  cv::Mat Background(int camera) const;
+  // Ground truth, frame_count entries (empty vectors when the files are absent).
+  const std::vector<Endpoints>& endpoints() const { return endpoints_; }
+  const std::vector<State>& states() const { return states_; }
+  bool has_ground_truth() const { return !endpoints_.empty(); }
+
+ private:
+  std::string dir_;
+  SequenceHeader header_;
+  std::vector<Camera> cameras_;
+  std::vector<Endpoints> endpoints_;
+  std::vector<State> states_;
+};
+
+// Writes a sequence. Files are written atomically; `Finish` writes the header last, so a folder
+// without sequence.json is never mistaken for a complete sequence.
+class SequenceWriter {
+ public:
+  SequenceWriter(const std::string& dir, SequenceHeader header, std::vector<Camera> cameras);
+  void WriteBackground(int camera, const cv::Mat& bgr);
+  void WriteImage(int frame, int camera, const cv::Mat& bgr);  // thread-safe across frames
+  void SetGroundTruth(std::vector<Endpoints> endpoints, std::vector<State> states);
+  void Finish();
+
+  static std::string ImagePath(const std::string& dir, const std::string& camera, int frame,
+                               const std::string& format);
+
+ private:
+  std::string dir_;
+  SequenceHeader header_;
+  std::vector<Camera> cameras_;
+  std::vector<Endpoints> endpoints_;
+  std::vector<State> states_;
+};
+
+}  // namespace mocap

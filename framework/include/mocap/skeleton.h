@@ -1,0 +1,81 @@
+// The articulated human skeleton shared by the body-model plugins: 10 links / 25 DOF
+// (HumanEva-I) or, with ankles, 12 links / 27 DOF (HumanEva-II), METHOD.md §1.
+//
+// Frames: world z is up (mm). The body faces +y at zero rotation, its right side is +x.
+// torso     6 DOF  (tx, ty, tz, a, b, c): origin at the pelvis, extends up +z to the neck
+// head      3 DOF  Euler ZXY at the neck, extends up
+// upper arm 3 DOF  at the shoulder, hangs down -z; lower arm 1 DOF elbow (flexion to +y)
+// upper leg 3 DOF  at the hip, hangs down -z (flexion b > 0 swings forward); lower leg 1 DOF knee
+// foot      1 DOF  ankle (12-link model only), points forward +y
+// 3-DOF blocks are Euler ZXY: R = Rz(a) Rx(b) Ry(c).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "mocap/body_model.h"
+#include "mocap/config.h"
+
+namespace mocap {
+
+// Segment lengths and joint offsets, mm.
+struct BodyDimensions {
+  double torso_length = 520;     // pelvis to neck
+  double head_length = 240;      // neck to top of head
+  double shoulder_half_width = 185;
+  double shoulder_height = 470;  // above the pelvis
+  double hip_half_width = 95;
+  double hip_drop = 60;          // hip joints below the pelvis
+  double upper_arm_length = 290;
+  double lower_arm_length = 260;
+  double upper_leg_length = 430;
+  double lower_leg_length = 420;
+  double foot_length = 180;      // ankle to toe (12-link model)
+  bool ankles = false;           // 12 links / 27 DOF when true
+
+  // Reads the keys of this struct from `reader` (same names); ranges checked.
+  void Read(ConfigReader* reader);
+};
+
+enum SkeletonLink : int {
+  kTorso, kHead, kLeftUpperArm, kLeftLowerArm, kRightUpperArm, kRightLowerArm,
+  kLeftUpperLeg, kLeftLowerLeg, kRightUpperLeg, kRightLowerLeg, kLeftFoot, kRightFoot
+};
+
+// Everything of BodyModel but the surface; plugins add the mesh.
+class SkeletonBodyModel : public BodyModel {
+ public:
+  explicit SkeletonBodyModel(const BodyDimensions& dimensions);
+  ~SkeletonBodyModel() override;
+
+  const std::vector<LinkInfo>& links() const override { return links_; }
+  int StateSize() const override { return state_size_; }
+  const std::vector<DofKind>& dof_kinds() const override { return kinds_; }
+  const Eigen::VectorXd& lower_limits() const override { return lower_; }
+  const Eigen::VectorXd& upper_limits() const override { return upper_; }
+  State DefaultPose() const override;
+  std::vector<Eigen::Isometry3d> ForwardKinematics(const State& x) const override;
+  int EndpointLink(int endpoint) const override;
+  Endpoints ComputeEndpoints(const State& x) const override;
+
+  const BodyDimensions& dimensions() const { return dims_; }
+  // Length of a link along its axis, and its unit axis in its own frame.
+  double LinkLength(int link) const;
+  Eigen::Vector3d LinkAxis(int link) const;
+  // The endpoint's position in its link's frame.
+  Eigen::Vector3d EndpointLocal(int endpoint) const;
+
+ private:
+  struct Joint {
+    Eigen::Vector3d offset;      // joint position in the parent frame (mm)
+    Eigen::Vector3d hinge_axis;  // for 1-DOF joints
+  };
+  BodyDimensions dims_;
+  std::vector<LinkInfo> links_;
+  std::vector<Joint> joints_;
+  std::vector<DofKind> kinds_;
+  Eigen::VectorXd lower_, upper_;
+  int state_size_ = 0;
+};
+
+}  // namespace mocap

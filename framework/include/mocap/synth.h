@@ -1,0 +1,64 @@
+// The synthetic sequence generator behind `mocap synth` (the embedded default data): a body
+// model moving procedurally ("walk", "gestures", "boxing") in a procedurally cluttered room,
+// seen by a ring of cameras, rendered with shading, cloth texture, soft floor shadows and
+// sensor noise, written as a sequence (sequence.h) with its ground truth.
+//
+// Everything is a deterministic function of the options (the seed in particular): the result
+// does not depend on the number of threads.
+#pragma once
+
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "mocap/body_model.h"
+#include "mocap/camera.h"
+#include "mocap/config.h"
+#include "mocap/skeleton.h"
+
+namespace mocap {
+
+struct SynthOptions {
+  int frames = 100;
+  int cameras = 4;
+  int width = 656;  // px
+  int height = 490;
+  double fps = 60.0;
+  int seed = 1;                 // room layout, clothing colours, noise
+  double noise_sigma = 4.0;     // gray levels of Gaussian sensor noise (frames and backgrounds)
+  std::string motion = "walk";  // "walk", "gestures" or "boxing"
+  // Cameras on a circle around the origin, looking at a point 1000 mm above it, at evenly
+  // spaced azimuths starting at 30 degrees (so no camera looks exactly along a world axis).
+  double camera_distance_mm = 4500;
+  double camera_height_mm = 1600;
+  double focal_px = 0;  // 0: 620 px scaled with the width (620 at 656 px)
+  bool texture = true;  // procedural cloth texture (false: flat clothing colours)
+  bool shadows = true;  // soft shadow of the body on the floor
+  // The generating model, stored as the sequence header's "model" (read from key "model").
+  nlohmann::json model_config = {{"type", "cone_body"}, {"options", nlohmann::json::object()}};
+};
+
+// Reads the keys of SynthOptions (same names; "model" for model_config, which must be an object
+// with a string "type") with range checks. The caller calls Finish().
+void ReadSynthOptions(ConfigReader* reader, SynthOptions* options);
+// The options as a JSON object with the same keys, so that ReadSynthOptions reads it back.
+nlohmann::json SynthOptionsToJson(const SynthOptions& options);
+
+// The cameras of the synthetic setup (names "C1", "C2", ...), distortion-free.
+std::vector<Camera> SynthCameras(const SynthOptions& options);
+
+// The motion's pose at time t (seconds): within the model's joint limits, the lowest ankle
+// endpoint a constant ~ankle radius above the floor (z = 0). Throws std::invalid_argument for
+// an unknown motion.
+State SynthMotionState(const SkeletonBodyModel& model, const std::string& motion, double t_seconds);
+
+// Renders and writes the whole sequence to `out_dir` (SequenceWriter; header.model =
+// options.model_config, header.extra = SynthOptionsToJson(options)). `model` must have the
+// skeleton's links (skeleton.h, by name); std::invalid_argument otherwise. `progress` (may be
+// empty) is called with the number of finished frames after each frame, from worker threads
+// but never concurrently, with increasing `done`.
+void Synthesize(const BodyModel& model, const SynthOptions& options, const std::string& out_dir,
+                const std::function<void(int done, int total)>& progress);
+
+}  // namespace mocap

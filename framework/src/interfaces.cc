@@ -1,0 +1,11 @@
+// Out-of-line virtual destructors: one home for each interface's vtable and type_info, in the
+// framework library, so objects made by plugins can be destroyed from anywhere.
+#include "mocap/likelihood.h"
+#include "mocap/search.h"
+
+namespace mocap {
+
+Likelihood::~Likelihood() = default;
+SearchStage::~SearchStage() = default;
+
+}  // namespace mocap

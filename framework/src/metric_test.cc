@@ -1,0 +1,59 @@
+#include "mocap/metric.h"
+
+#include <gtest/gtest.h>
+
+namespace mocap {
+namespace {
+
+Endpoints RandomEndpoints(int seed) {
+  srand(seed);
+  return Endpoints::Random() * 500;
+}
+
+TEST(HumanEvaMetric, ZeroForIdenticalPoses) {
+  const Endpoints e = RandomEndpoints(1);
+  EXPECT_DOUBLE_EQ(AbsoluteError(e, e), 0.0);
+  EXPECT_DOUBLE_EQ(RelativeError(e, e), 0.0);
+}
+
+TEST(HumanEvaMetric, HandComputedValues) {
+  const Endpoints truth = RandomEndpoints(2);
+  // A global shift of 30 mm along x: every joint is off by 30 mm; relative error is 0.
+  Endpoints shifted = truth.colwise() + Eigen::Vector3d(30, 0, 0);
+  EXPECT_NEAR(AbsoluteError(shifted, truth), 30.0, 1e-9);
+  EXPECT_NEAR(RelativeError(shifted, truth), 0.0, 1e-9);
+  // Only the left wrist off by 150 mm: one joint of 15 -> 10 mm.
+  Endpoints wrist = truth;
+  wrist(2, kLeftLowerArmDistal) += 150;
+  EXPECT_NEAR(AbsoluteError(wrist, truth), 10.0, 1e-9);
+  EXPECT_NEAR(RelativeError(wrist, truth), 150.0 / 14, 1e-9);
+  // Only headProximal off by 60 mm: half of the thorax joint (30 mm) -> 2 mm absolute; in the
+  // relative error (error_rel.m's quirk) headProximal is the whole "head" joint -> 60/14.
+  Endpoints head = truth;
+  head(0, kHeadProximal) += 60;
+  EXPECT_NEAR(AbsoluteError(head, truth), 2.0, 1e-9);
+  EXPECT_NEAR(RelativeError(head, truth), 60.0 / 14, 1e-9);
+  // The pelvis off by 45 mm: absolute 3 mm; the relative error moves every other joint by 45.
+  Endpoints pelvis = truth;
+  pelvis(1, kTorsoDistal) += 45;
+  EXPECT_NEAR(AbsoluteError(pelvis, truth), 3.0, 1e-9);
+  EXPECT_NEAR(RelativeError(pelvis, truth), 45.0, 1e-9);
+}
+
+TEST(HumanEvaMetric, SkipsAbsentEndpoints) {
+  const Endpoints truth = RandomEndpoints(3);
+  Endpoints est = truth;
+  est(0, kHeadDistal) = std::nan("");
+  est(2, kLeftLowerArmDistal) += 140;  // 1 of the 14 remaining joints
+  EXPECT_NEAR(AbsoluteError(est, truth), 10.0, 1e-9);
+}
+
+TEST(ErrorStats, MeanStdMax) {
+  const ErrorStats s = Summarize({10, 20, 30, 40});
+  EXPECT_DOUBLE_EQ(s.mean, 25);
+  EXPECT_NEAR(s.std, std::sqrt(125.0), 1e-12);
+  EXPECT_DOUBLE_EQ(s.max, 40);
+}
+
+}  // namespace
+}  // namespace mocap

@@ -1,0 +1,384 @@
+// Observation features (METHOD.md §3): background subtraction, oriented edge fragments and the
+// FDCM-style directional distance transform.
+#include "mocap/observation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <opencv2/core/hal/intrin.hpp>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace mocap {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::string SizeString(const cv::Mat& m) {
+  return std::to_string(m.cols) + "x" + std::to_string(m.rows);
+}
+
+// Maps any angle to [0, pi) as a float. The float cast can round a double just below pi up to
+// float(pi) > pi, which would break the [0, pi) invariant, so that case folds to 0 (= pi mod pi).
+float WrapOrientation(double theta) {
+  double t = std::fmod(theta, kPi);
+  if (t < 0.0) t += kPi;
+  float f = static_cast<float>(t);
+  if (!(f < static_cast<float>(kPi))) f = 0.f;  // also catches NaN
+  return f;
+}
+
+// Nearest-pixel rounding used by both the transform and its lookup (round half up), so a
+// fragment and a model point at the same position always hit the same pixel.
+double RoundPixel(double v) { return std::floor(v + 0.5); }
+
+cv::Mat EllipseKernel(int radius) {
+  return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1));
+}
+
+// Tangent orientation from a gradient: the gradient is normal to the edge, the tangent is
+// rotated by pi/2, and only the undirected line matters (mod pi).
+float TangentFromGradient(float gx, float gy) {
+  return WrapOrientation(std::atan2(static_cast<double>(gy), static_cast<double>(gx)) + kPi / 2);
+}
+
+// dst[x] = min(dst[x], src[x] + step): one relaxation step between neighbouring channels.
+// Explicit SIMD because -O2 does not vectorise this loop; min and add are exact IEEE
+// operations, so the SIMD body and the scalar tail give the same bits as a scalar loop.
+void RelaxRow(float* dst, const float* src, int width, float step) {
+  int x = 0;
+#if CV_SIMD128
+  const cv::v_float32x4 vstep = cv::v_setall_f32(step);
+  for (; x + 4 <= width; x += 4) {
+    cv::v_store(dst + x, cv::v_min(cv::v_load(dst + x), cv::v_load(src + x) + vstep));
+  }
+#endif
+  for (; x < width; ++x) dst[x] = std::min(dst[x], src[x] + step);
+}
+
+// dst[x] = min(dst[x], src[x]).
+void MinRow(float* dst, const float* src, int width) {
+  int x = 0;
+#if CV_SIMD128
+  for (; x + 4 <= width; x += 4) {
+    cv::v_store(dst + x, cv::v_min(cv::v_load(dst + x), cv::v_load(src + x)));
+  }
+#endif
+  for (; x < width; ++x) dst[x] = std::min(dst[x], src[x]);
+}
+
+}  // namespace
+
+double OrientationDistance(double theta_a, double theta_b) {
+  double d = std::fmod(std::fabs(theta_a - theta_b), kPi);
+  return std::min(d, kPi - d);
+}
+
+cv::Mat ExtractForeground(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
+                          const ForegroundOptions& options) {
+  if (image_bgr.empty() || background_bgr.empty()) {
+    throw std::invalid_argument("ExtractForeground: image and background must be non-empty");
+  }
+  if (image_bgr.type() != CV_8UC3 || background_bgr.type() != CV_8UC3) {
+    throw std::invalid_argument("ExtractForeground: image and background must be CV_8UC3 (BGR)");
+  }
+  if (image_bgr.size() != background_bgr.size()) {
+    throw std::invalid_argument("ExtractForeground: image (" + SizeString(image_bgr) +
+                                ") and background (" + SizeString(background_bgr) +
+                                ") differ in size");
+  }
+
+  // Blurring both images before differencing suppresses sensor noise and JPEG artefacts that
+  // would otherwise survive the threshold as isolated pixels.
+  cv::Mat image = image_bgr, background = background_bgr;
+  if (options.blur_sigma > 0.0) {
+    cv::GaussianBlur(image_bgr, image, cv::Size(0, 0), options.blur_sigma);
+    cv::GaussianBlur(background_bgr, background, cv::Size(0, 0), options.blur_sigma);
+  }
+  cv::Mat diff;
+  cv::absdiff(image, background, diff);
+
+  // Max over B, G, R: a change in any channel counts (chromatic changes at equal brightness).
+  std::vector<cv::Mat> planes;
+  cv::split(diff, planes);
+  cv::Mat max_diff = cv::max(cv::max(planes[0], planes[1]), planes[2]);
+
+  cv::Mat mask;
+  cv::threshold(max_diff, mask, options.threshold, 255, cv::THRESH_BINARY);
+
+  // Opening removes specks smaller than the kernel, closing then fills small holes and gaps.
+  if (options.open_radius > 0) {
+    cv::morphologyEx(mask, mask, cv::MORPH_OPEN, EllipseKernel(options.open_radius));
+  }
+  if (options.close_radius > 0) {
+    cv::morphologyEx(mask, mask, cv::MORPH_CLOSE, EllipseKernel(options.close_radius));
+  }
+
+  // Keep only components comparable to the largest one (the person, possibly split in parts);
+  // small blobs from shadows or moving background are dropped.
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  int largest = 0;
+  for (int i = 1; i < n; ++i) largest = std::max(largest, stats.at<int>(i, cv::CC_STAT_AREA));
+  std::vector<uint8_t> keep(static_cast<size_t>(std::max(n, 1)), 0);
+  for (int i = 1; i < n; ++i) {
+    keep[i] = stats.at<int>(i, cv::CC_STAT_AREA) >= options.min_area_fraction * largest ? 255 : 0;
+  }
+  cv::Mat result(mask.size(), CV_8U);
+  for (int y = 0; y < result.rows; ++y) {
+    const int* l = labels.ptr<int>(y);
+    uint8_t* r = result.ptr<uint8_t>(y);
+    for (int x = 0; x < result.cols; ++x) r[x] = keep[l[x]];
+  }
+  return result;
+}
+
+std::vector<Fragment> ExtractEdgeFragments(const cv::Mat& image_bgr, const cv::Mat& foreground,
+                                           const EdgeOptions& options) {
+  if (foreground.empty() || foreground.type() != CV_8UC1) {
+    throw std::invalid_argument("ExtractEdgeFragments: foreground must be a non-empty CV_8UC1");
+  }
+  if (options.appearance) {
+    if (image_bgr.type() != CV_8UC3 && image_bgr.type() != CV_8UC1) {
+      throw std::invalid_argument("ExtractEdgeFragments: image must be CV_8UC3 (BGR) or CV_8UC1");
+    }
+    if (image_bgr.size() != foreground.size()) {
+      throw std::invalid_argument("ExtractEdgeFragments: image (" + SizeString(image_bgr) +
+                                  ") and foreground (" + SizeString(foreground) +
+                                  ") differ in size");
+    }
+  }
+  const int width = foreground.cols, height = foreground.rows;
+  cv::Mat binary = foreground > 0;
+
+  // --- Silhouette fragments: boundary pixels of the mask. ---
+  // A 1 px zero border makes regions touching the image border close their contours there
+  // regardless of how an OpenCV version treats the outermost row/column (older documentation
+  // warns that such contours are clipped); the offset maps points back.
+  cv::Mat padded;
+  cv::copyMakeBorder(binary, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(padded, contours, cv::RETR_LIST, cv::CHAIN_APPROX_NONE, cv::Point(-1, -1));
+
+  // theta from the gradient of the smoothed mask: the raw mask gradient only takes 8 directions
+  // on a staircase boundary, smoothing over ~sigma px averages it into the true normal.
+  cv::Mat mask_f;
+  binary.convertTo(mask_f, CV_32F, 1.0 / 255.0);
+  if (options.mask_smoothing_sigma > 0.0) {
+    cv::GaussianBlur(mask_f, mask_f, cv::Size(0, 0), options.mask_smoothing_sigma);
+  }
+  cv::Mat mgx, mgy;
+  cv::Sobel(mask_f, mgx, CV_32F, 1, 0, 3);
+  cv::Sobel(mask_f, mgy, CV_32F, 0, 1, 3);
+
+  // A pixel can occur in several contours (or twice in one, on 1 px wide parts); the set of
+  // boundary pixels is what is wanted, so duplicates are dropped (first occurrence kept).
+  cv::Mat on_boundary = cv::Mat::zeros(height, width, CV_8U);
+  std::vector<Fragment> fragments;
+  for (const auto& contour : contours) {
+    for (const cv::Point& p : contour) {
+      if (p.x < 0 || p.y < 0 || p.x >= width || p.y >= height) continue;
+      uint8_t& seen = on_boundary.at<uint8_t>(p.y, p.x);
+      if (seen) continue;
+      seen = 255;
+      Fragment f;
+      f.x = static_cast<float>(p.x);
+      f.y = static_cast<float>(p.y);
+      f.theta = TangentFromGradient(mgx.at<float>(p.y, p.x), mgy.at<float>(p.y, p.x));
+      fragments.push_back(f);
+    }
+  }
+
+  // --- Appearance fragments: Canny edges inside the dilated foreground. ---
+  if (options.appearance) {
+    cv::Mat gray;
+    if (image_bgr.channels() == 3) {
+      cv::cvtColor(image_bgr, gray, cv::COLOR_BGR2GRAY);
+    } else {
+      gray = image_bgr;
+    }
+    cv::Mat edges;
+    cv::Canny(gray, edges, options.canny_low, options.canny_high);
+    // Dilation keeps edges just outside a slightly shrunken mask (the person's true outline
+    // when the subtraction misses a thin rim) while excluding the background clutter.
+    cv::Mat region = binary;
+    if (options.foreground_dilation > 0) {
+      cv::dilate(binary, region, EllipseKernel(options.foreground_dilation));
+    }
+    cv::Mat ggx, ggy;
+    cv::Sobel(gray, ggx, CV_32F, 1, 0, 3);
+    cv::Sobel(gray, ggy, CV_32F, 0, 1, 3);
+    for (int y = 0; y < height; ++y) {
+      const uint8_t* e = edges.ptr<uint8_t>(y);
+      const uint8_t* r = region.ptr<uint8_t>(y);
+      const uint8_t* b = on_boundary.ptr<uint8_t>(y);
+      const float* gx = ggx.ptr<float>(y);
+      const float* gy = ggy.ptr<float>(y);
+      for (int x = 0; x < width; ++x) {
+        if (!e[x] || !r[x] || b[x]) continue;
+        Fragment f;
+        f.x = static_cast<float>(x);
+        f.y = static_cast<float>(y);
+        f.theta = TangentFromGradient(gx[x], gy[x]);
+        fragments.push_back(f);
+      }
+    }
+  }
+
+  // --- Deterministic subsampling to N_obs: element floor(i * n / N) for i < N. ---
+  const int64_t n = static_cast<int64_t>(fragments.size());
+  const int64_t max_n = options.max_fragments;
+  if (max_n >= 0 && n > max_n) {
+    std::vector<Fragment> kept;
+    kept.reserve(static_cast<size_t>(max_n));
+    for (int64_t i = 0; i < max_n; ++i) {
+      kept.push_back(fragments[static_cast<size_t>(i * n / max_n)]);
+    }
+    fragments.swap(kept);
+  }
+  return fragments;
+}
+
+int DirectionalDistanceTransform::Channel(float theta) const {
+  const int q_count = std::max(options_.orientations, 1);
+  const double t = WrapOrientation(theta);
+  const int q = static_cast<int>(std::floor(t / kPi * q_count));
+  return std::min(std::max(q, 0), q_count - 1);
+}
+
+DirectionalDistanceTransform::DirectionalDistanceTransform(const std::vector<Fragment>& fragments,
+                                                           int width, int height,
+                                                           const DistanceTransformOptions& options)
+    : width_(width), height_(height), options_(options) {
+  if (width < 0 || height < 0) {
+    throw std::invalid_argument("DirectionalDistanceTransform: negative image size");
+  }
+  if (options.orientations < 1) {
+    throw std::invalid_argument("DirectionalDistanceTransform: orientations must be >= 1");
+  }
+  if (!(options.truncation > 0.0) || !(options.lambda_step >= 0.0)) {
+    throw std::invalid_argument(
+        "DirectionalDistanceTransform: need truncation > 0 and lambda_step >= 0");
+  }
+  const int q_count = options.orientations;
+  const float tau = static_cast<float>(options.truncation);
+  const float step = static_cast<float>(options.lambda_step);
+
+  // Bucket the fragments' (rounded) pixels by channel; pixels outside the image are ignored.
+  std::vector<std::vector<cv::Point>> points(static_cast<size_t>(q_count));
+  for (const Fragment& f : fragments) {
+    const double rx = RoundPixel(f.x), ry = RoundPixel(f.y);
+    if (!(rx >= 0 && ry >= 0 && rx < width && ry < height)) continue;
+    points[static_cast<size_t>(Channel(f.theta))].emplace_back(static_cast<int>(rx),
+                                                               static_cast<int>(ry));
+  }
+
+  channels_.resize(static_cast<size_t>(q_count));
+
+  // Per-channel truncated Euclidean DT, DT_q(x) = min(tau, min_f |x - f|). Two exact ways:
+  //  * cv::distanceTransform(DIST_L2, DIST_MASK_PRECISE) on the fragments' bounding box grown
+  //    by tau + 1: only there can DT_q be below tau, and the box holds every zero of the
+  //    channel, so its DT equals the full-image one there; the rest stays tau.
+  //  * "Stamping": min over the fragments of a precomputed disc of radius tau. Cost ~ n * pi
+  //    tau^2 instead of ~ box area * (cost of a DT pixel), far cheaper for the sparse channels
+  //    of ~1000 fragments spread over Q = 60 channels.
+  // The disc holds float(sqrt(double(dx^2 + dy^2))), the correctly rounded Euclidean distance,
+  // which is what DIST_MASK_PRECISE returns as well (checked bit for bit on 656x490 images), so
+  // the choice only affects speed. Channels are independent, so running them in parallel is
+  // bit-identical to a serial loop (allocation and the tau fill, i.e. first touch of Q*W*H
+  // floats, are parallel as well).
+  const int radius = static_cast<int>(std::ceil(options.truncation));
+  const int margin = radius + 1;
+  const int side = 2 * radius + 1;
+  const double tau2 = options.truncation * options.truncation;
+  // disc[(dy + r) * side + dx + r] = |(dx, dy)|; half_width[dy + r] = largest |dx| with
+  // |(dx, dy)| < tau (pixels at >= tau are truncated to tau anyway).
+  std::vector<float> disc(static_cast<size_t>(side) * side);
+  std::vector<int> half_width(static_cast<size_t>(side), -1);
+  int64_t disc_area = 0;
+  for (int dy = -radius; dy <= radius; ++dy) {
+    for (int dx = -radius; dx <= radius; ++dx) {
+      const double d2 = static_cast<double>(dx) * dx + static_cast<double>(dy) * dy;
+      disc[static_cast<size_t>((dy + radius) * side + dx + radius)] =
+          static_cast<float>(std::sqrt(d2));
+      if (d2 < tau2) half_width[dy + radius] = std::max(half_width[dy + radius], std::abs(dx));
+    }
+    disc_area += 2 * half_width[dy + radius] + 1;
+  }
+  // Relative cost of one distanceTransform pixel vs one stamped pixel (measured ~20x on x86;
+  // conservative, since a wrong choice is only slower, never different).
+  constexpr int64_t kDtPixelCost = 8;
+
+  cv::parallel_for_(cv::Range(0, q_count), [&](const cv::Range& range) {
+    for (int q = range.start; q < range.end; ++q) {
+      cv::Mat& channel = channels_[static_cast<size_t>(q)];
+      channel = cv::Mat(height, width, CV_32F, cv::Scalar(tau));
+      const auto& pts = points[static_cast<size_t>(q)];
+      if (pts.empty()) continue;  // an empty channel is tau everywhere
+      int x0 = width, y0 = height, x1 = -1, y1 = -1;
+      for (const cv::Point& p : pts) {
+        x0 = std::min(x0, p.x), y0 = std::min(y0, p.y);
+        x1 = std::max(x1, p.x), y1 = std::max(y1, p.y);
+      }
+      const cv::Rect roi(
+          cv::Point(std::max(x0 - margin, 0), std::max(y0 - margin, 0)),
+          cv::Point(std::min(x1 + margin + 1, width), std::min(y1 + margin + 1, height)));
+      if (static_cast<int64_t>(pts.size()) * disc_area <= kDtPixelCost * roi.area()) {
+        for (const cv::Point& p : pts) {
+          for (int dy = std::max(-radius, -p.y); dy <= std::min(radius, height - 1 - p.y); ++dy) {
+            const int hw = half_width[dy + radius];
+            const int xa = std::max(p.x - hw, 0), xb = std::min(p.x + hw, width - 1);
+            if (xa > xb) continue;
+            MinRow(channel.ptr<float>(p.y + dy) + xa,
+                   &disc[static_cast<size_t>((dy + radius) * side + (xa - p.x) + radius)],
+                   xb - xa + 1);
+          }
+        }
+      } else {
+        cv::Mat binary(roi.size(), CV_8U, cv::Scalar(255));  // DT measures distance to zeros
+        for (const cv::Point& p : pts) binary.at<uint8_t>(p.y - roi.y, p.x - roi.x) = 0;
+        cv::Mat dt;
+        cv::distanceTransform(binary, dt, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+        cv::Mat target = channel(roi);
+        cv::min(dt, tau, target);
+      }
+    }
+  });
+
+  // Orientation relaxation DT3(x,q) = min_q' DT_q'(x) + step * circdist(q,q') as in FDCM's
+  // LMDistanceImage::UpdateCosts: a forward pass over q (with the wrap q=Q-1 -> 0) run twice
+  // gives the exact minimum over forward circular paths, two backward passes add the other
+  // direction. Instead of FDCM's per-pixel gather over Q images, each pass runs over whole
+  // rows (contiguous, SIMD); one image row of all Q channels (Q*W floats) stays in cache.
+  // Rows are independent, so parallelising over them is bit-identical.
+  // FDCM's final clamp at tau is a no-op here: every DT_q is already <= tau and the passes only
+  // ever lower values, so it is skipped.
+  if (q_count == 1) return;  // circdist is always 0
+  cv::parallel_for_(cv::Range(0, height), [&](const cv::Range& range) {
+    std::vector<float*> rows(static_cast<size_t>(q_count));
+    for (int y = range.start; y < range.end; ++y) {
+      for (int q = 0; q < q_count; ++q) rows[q] = channels_[static_cast<size_t>(q)].ptr<float>(y);
+      for (int rep = 0; rep < 2; ++rep) {
+        RelaxRow(rows[0], rows[q_count - 1], width, step);
+        for (int q = 1; q < q_count; ++q) RelaxRow(rows[q], rows[q - 1], width, step);
+      }
+      for (int rep = 0; rep < 2; ++rep) {
+        RelaxRow(rows[q_count - 1], rows[0], width, step);
+        for (int q = q_count - 1; q > 0; --q) RelaxRow(rows[q - 1], rows[q], width, step);
+      }
+    }
+  });
+}
+
+float DirectionalDistanceTransform::Lookup(float x, float y, float theta) const {
+  const float tau = static_cast<float>(options_.truncation);
+  const double rx = RoundPixel(x), ry = RoundPixel(y);
+  // Written so that NaN coordinates also fall outside.
+  if (channels_.empty() || !(rx >= 0 && ry >= 0 && rx < width_ && ry < height_)) return tau;
+  return channels_[static_cast<size_t>(Channel(theta))].at<float>(static_cast<int>(ry),
+                                                                  static_cast<int>(rx));
+}
+
+}  // namespace mocap

@@ -1,0 +1,341 @@
+#include "mocap/synth.h"
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <memory>
+#include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
+
+#include "mocap/sequence.h"
+#include "mocap/skeleton.h"
+
+// The cone body plugin is compiled into this test; this is its exported factory (plugin.h).
+extern "C" mocap::BodyModel* mocap_create_BodyModel(const mocap::ConfigNode& options);
+
+namespace mocap {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::unique_ptr<BodyModel> MakeConeBody() {
+  static const Json kEmpty = Json::object();
+  return std::unique_ptr<BodyModel>(mocap_create_BodyModel(ConfigNode(kEmpty, "/model/options")));
+}
+
+// A fresh folder under the system temp folder, removed with the object.
+class TempDir {
+ public:
+  explicit TempDir(const std::string& tag)
+      : path_(fs::temp_directory_path() /
+              ("mocap_synth_test_" + std::to_string(::getpid()) + "_" + tag)) {
+    fs::remove_all(path_);
+    fs::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  std::string Sub(const std::string& name) const { return (path_ / name).string(); }
+
+ private:
+  fs::path path_;
+};
+
+// Half resolution; focal_px 0 scales the focal length with the width (310 px here).
+SynthOptions SmallOptions(const std::string& motion) {
+  SynthOptions o;
+  o.frames = 6;
+  o.cameras = 4;
+  o.width = 328;
+  o.height = 245;
+  o.motion = motion;
+  return o;
+}
+
+// Pixels that really differ from the background (summed absolute difference over the channels
+// of lightly smoothed images, well above the noise).
+cv::Mat ForegroundMask(const cv::Mat& image, const cv::Mat& background) {
+  cv::Mat a, b, diff, diff32, sum;
+  cv::blur(image, a, cv::Size(3, 3));
+  cv::blur(background, b, cv::Size(3, 3));
+  cv::absdiff(a, b, diff);
+  diff.convertTo(diff32, CV_32FC3);
+  cv::transform(diff32, sum, cv::Matx13f(1, 1, 1));
+  return sum > 25;
+}
+
+bool SameImages(const cv::Mat& a, const cv::Mat& b) {
+  return a.size() == b.size() && a.type() == b.type() && cv::norm(a, b, cv::NORM_INF) == 0;
+}
+
+class SynthMotionTest : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(SynthMotionTest, EveryJointProjectsInsideTheRenderedSilhouette) {
+  const auto model = MakeConeBody();
+  TempDir dir("joints_" + GetParam());
+  SynthOptions o = SmallOptions(GetParam());
+  // Without the shadow the foreground is the person alone, so the check is strict.
+  o.shadows = false;
+  int calls = 0, last = 0;
+  Synthesize(*model, o, dir.Sub("seq"), [&](int done, int total) {
+    ++calls;
+    EXPECT_EQ(total, 6);
+    EXPECT_GT(done, last);
+    last = done;
+  });
+  EXPECT_EQ(calls, 6);
+  EXPECT_EQ(last, 6);
+
+  SequenceReader reader(dir.Sub("seq"));
+  ASSERT_EQ(reader.header().frame_count, 6);
+  ASSERT_EQ(reader.cameras().size(), 4u);
+  ASSERT_TRUE(reader.has_ground_truth());
+  ASSERT_EQ(reader.states().size(), 6u);
+  EXPECT_EQ(reader.header().model, o.model_config);
+  EXPECT_EQ(reader.header().extra, SynthOptionsToJson(o));
+
+  const cv::Mat tolerance = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7));  // 3 px
+  for (int c = 0; c < 4; ++c) {
+    const Camera& cam = reader.cameras()[c];
+    const cv::Mat background = reader.Background(c);
+    for (int f = 0; f < 6; ++f) {
+      SCOPED_TRACE("camera " + cam.name + ", frame " + std::to_string(f));
+      const Endpoints& truth = reader.endpoints()[f];
+      EXPECT_LT((truth - model->ComputeEndpoints(reader.states()[f])).cwiseAbs().maxCoeff(), 1e-6);
+      const cv::Mat mask = ForegroundMask(reader.Image(f, c), background);
+      cv::Mat dilated;
+      cv::dilate(mask, dilated, tolerance);
+      cv::Rect joints;
+      for (int e = 0; e < kNumEndpoints; ++e) {
+        Eigen::Vector2d uv;
+        ASSERT_TRUE(cam.Project(truth.col(e), &uv)) << EndpointName(e);
+        ASSERT_TRUE(cam.Inside(uv)) << EndpointName(e) << " at " << uv.transpose();
+        const int x = static_cast<int>(std::lround(uv.x()));
+        const int y = static_cast<int>(std::lround(uv.y()));
+        EXPECT_NE(dilated.at<uint8_t>(y, x), 0) << EndpointName(e) << " at " << uv.transpose();
+        joints |= cv::Rect(x, y, 1, 1);
+      }
+      // The person is there, and nothing but the person differs from the background.
+      const int area = cv::countNonZero(mask);
+      EXPECT_GT(area, 800);
+      constexpr int kMargin = 20;  // px: the body's radius around its joints, generously
+      cv::Mat outside = mask.clone();
+      outside(cv::Rect(joints.x - kMargin, joints.y - kMargin, joints.width + 2 * kMargin,
+                       joints.height + 2 * kMargin) &
+              cv::Rect(0, 0, mask.cols, mask.rows))
+          .setTo(0);
+      EXPECT_LT(cv::countNonZero(outside), 0.002 * mask.total());
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Motions, SynthMotionTest, ::testing::Values("walk", "gestures", "boxing"));
+
+TEST(SynthTest, DeterministicPerSeedAndIndependentOfTheThreadCount) {
+  const auto model = MakeConeBody();
+  TempDir dir("determinism");
+  SynthOptions o = SmallOptions("boxing");
+  o.frames = 3;
+  o.cameras = 2;
+  o.width = 160;
+  o.height = 120;
+  {
+    tbb::global_control one_thread(tbb::global_control::max_allowed_parallelism, 1);
+    Synthesize(*model, o, dir.Sub("a"), {});
+  }
+  Synthesize(*model, o, dir.Sub("b"), {});
+  o.seed = 2;
+  Synthesize(*model, o, dir.Sub("c"), {});
+  SequenceReader a(dir.Sub("a")), b(dir.Sub("b")), c(dir.Sub("c"));
+  for (int cam = 0; cam < 2; ++cam) {
+    EXPECT_TRUE(SameImages(a.Background(cam), b.Background(cam)));
+    EXPECT_FALSE(SameImages(a.Background(cam), c.Background(cam)));
+    for (int f = 0; f < 3; ++f) {
+      EXPECT_TRUE(SameImages(a.Image(f, cam), b.Image(f, cam))) << "frame " << f;
+      EXPECT_FALSE(SameImages(a.Image(f, cam), c.Image(f, cam))) << "frame " << f;
+    }
+  }
+  // The motion does not depend on the seed.
+  for (int f = 0; f < 3; ++f) EXPECT_EQ(a.states()[f], c.states()[f]);
+}
+
+double WrapAngle(double a) { return std::remainder(a, 2 * M_PI); }
+
+TEST(SynthTest, MotionStatesStayWithinLimitsAndOnTheFloor) {
+  const auto model = MakeConeBody();
+  const auto* skeleton = dynamic_cast<const SkeletonBodyModel*>(model.get());
+  ASSERT_NE(skeleton, nullptr);
+  const Eigen::VectorXd& lo = model->lower_limits();
+  const Eigen::VectorXd& hi = model->upper_limits();
+  for (const std::string motion : {"walk", "gestures", "boxing"}) {
+    SCOPED_TRACE(motion);
+    State previous;
+    double turned = 0;
+    for (int i = 0; i <= 1200; ++i) {  // 20 s at 60 fps
+      const State x = SynthMotionState(*skeleton, motion, i / 60.0);
+      ASSERT_EQ(x.size(), model->StateSize());
+      for (int k = 0; k < x.size(); ++k) {
+        ASSERT_TRUE(std::isfinite(x[k])) << "coordinate " << k << " at frame " << i;
+        ASSERT_GE(x[k], lo[k]) << "coordinate " << k << " at frame " << i;
+        ASSERT_LE(x[k], hi[k]) << "coordinate " << k << " at frame " << i;
+      }
+      // Feet on the floor: the lowest ankle at the ankle's radius, nothing lower.
+      const Endpoints e = model->ComputeEndpoints(x);
+      EXPECT_NEAR(std::min(e(2, kLeftLowerLegDistal), e(2, kRightLowerLegDistal)), 40.0, 1e-6);
+      EXPECT_GT(e.row(2).minCoeff(), 39.0) << "frame " << i;
+      EXPECT_GT(x[2], 700.0);
+      EXPECT_LT(x[2], 1000.0);
+      const double radius = std::hypot(x[0], x[1]);
+      if (motion == "walk") {
+        EXPECT_NEAR(radius, 1400.0, 100.0);
+      } else {
+        EXPECT_LT(radius, 500.0);
+      }
+      if (i > 0) {
+        // Smooth: no jumps (a reflection at a limit or a phase wrap would show here).
+        EXPECT_LT(std::hypot(x[0] - previous[0], x[1] - previous[1]), 40.0) << "frame " << i;
+        EXPECT_LT(std::abs(x[2] - previous[2]), 20.0) << "frame " << i;
+        for (int k = 3; k < x.size(); ++k) {
+          EXPECT_LT(std::abs(WrapAngle(x[k] - previous[k])), 0.4)
+              << "coordinate " << k << " at frame " << i;
+        }
+        turned += WrapAngle(x[3] - previous[3]);
+      }
+      previous = x;
+    }
+    // Walking the circle turns the subject continuously (about three laps in 20 s).
+    if (motion == "walk") {
+      EXPECT_GT(turned, 4 * M_PI);
+    }
+  }
+}
+
+TEST(SynthTest, DrivesTheAnkleModelToo) {
+  static const Json kAnkles = {{"ankles", true}};
+  const std::unique_ptr<BodyModel> model(
+      mocap_create_BodyModel(ConfigNode(kAnkles, "/model/options")));
+  ASSERT_EQ(model->StateSize(), 27);
+  TempDir dir("ankles");
+  SynthOptions o = SmallOptions("gestures");
+  o.frames = 2;
+  o.model_config = {{"type", "cone_body"}, {"options", kAnkles}};
+  Synthesize(*model, o, dir.Sub("seq"), {});
+  SequenceReader reader(dir.Sub("seq"));
+  ASSERT_EQ(reader.states().size(), 2u);
+  EXPECT_EQ(reader.states()[0].size(), 27);
+  EXPECT_EQ(reader.header().model["options"]["ankles"], true);
+  for (const State& x : reader.states()) {
+    EXPECT_TRUE((x.array() >= model->lower_limits().array()).all());
+    EXPECT_TRUE((x.array() <= model->upper_limits().array()).all());
+  }
+}
+
+TEST(SynthTest, ReadsOptionsAndRoundTripsThroughJson) {
+  const Json j = {{"frames", 10},
+                  {"motion", "boxing"},
+                  {"seed", 7},
+                  {"texture", false},
+                  {"model", {{"type", "cone_body"}, {"options", {{"ankles", true}}}}}};
+  ConfigReader r(ConfigNode(j, "/synth"));
+  SynthOptions o;
+  ReadSynthOptions(&r, &o);
+  r.Finish();
+  EXPECT_EQ(o.frames, 10);
+  EXPECT_EQ(o.motion, "boxing");
+  EXPECT_EQ(o.seed, 7);
+  EXPECT_FALSE(o.texture);
+  EXPECT_TRUE(o.shadows);
+  EXPECT_EQ(o.width, 656);
+  EXPECT_EQ(o.model_config["options"]["ankles"], true);
+
+  const Json back = SynthOptionsToJson(o);
+  ConfigReader r2(ConfigNode(back, "/synth"));
+  SynthOptions o2;
+  ReadSynthOptions(&r2, &o2);
+  r2.Finish();
+  EXPECT_EQ(SynthOptionsToJson(o2), back);
+
+  auto error_pointer = [](const Json& bad) -> std::string {
+    try {
+      ConfigReader reader(ConfigNode(bad, "/synth"));
+      SynthOptions ignored;
+      ReadSynthOptions(&reader, &ignored);
+      reader.Finish();
+    } catch (const ConfigError& e) {
+      return e.pointer();
+    }
+    return "no error";
+  };
+  EXPECT_EQ(error_pointer({{"motion", "dance"}}), "/synth/motion");
+  EXPECT_EQ(error_pointer({{"frames", 0}}), "/synth/frames");
+  EXPECT_EQ(error_pointer({{"noise_sigma", -1}}), "/synth/noise_sigma");
+  EXPECT_EQ(error_pointer({{"model", 3}}), "/synth/model");
+  EXPECT_EQ(error_pointer({{"model", {{"options", Json::object()}}}}), "/synth/model/type");
+  EXPECT_EQ(error_pointer({{"colour", "red"}}), "/synth/colour");
+}
+
+TEST(SynthTest, CamerasRingTheCaptureVolume) {
+  SynthOptions o;
+  const std::vector<Camera> cameras = SynthCameras(o);
+  ASSERT_EQ(cameras.size(), 4u);
+  for (size_t i = 0; i < cameras.size(); ++i) {
+    const Camera& cam = cameras[i];
+    SCOPED_TRACE(cam.name);
+    EXPECT_EQ(cam.name, "C" + std::to_string(i + 1));
+    EXPECT_EQ(cam.width, 656);
+    EXPECT_DOUBLE_EQ(cam.fc.x(), 620.0);
+    const Eigen::Vector3d center = cam.Center();
+    EXPECT_NEAR(std::hypot(center.x(), center.y()), 4500.0, 1e-6);
+    EXPECT_NEAR(center.z(), 1600.0, 1e-6);
+    // No camera looks along a world axis.
+    const double azimuth = std::atan2(center.y(), center.x()) * 180 / M_PI;
+    EXPECT_GT(std::abs(std::remainder(azimuth, 90.0)), 10.0);
+    Eigen::Vector2d uv;
+    ASSERT_TRUE(cam.Project(Eigen::Vector3d(0, 0, 1000), &uv));
+    EXPECT_LT((uv - cam.cc).norm(), 1e-6);
+    // The whole walk circle, from the floor to above the head, is in view.
+    for (int k = 0; k < 36; ++k) {
+      const double a = 2 * M_PI * k / 36;
+      for (double z : {0.0, 1750.0}) {
+        ASSERT_TRUE(cam.Project(Eigen::Vector3d(1400 * std::cos(a), 1400 * std::sin(a), z), &uv));
+        EXPECT_TRUE(cam.Inside(uv)) << "azimuth " << k * 10 << ", z " << z;
+      }
+    }
+  }
+  o.width = 328;
+  o.height = 245;
+  EXPECT_DOUBLE_EQ(SynthCameras(o)[0].fc.x(), 310.0);
+}
+
+TEST(SynthTest, ShadowsOnlyDarkenTheFloorAroundThePerson) {
+  const auto model = MakeConeBody();
+  TempDir dir("shadows");
+  SynthOptions o = SmallOptions("walk");
+  o.frames = 1;
+  o.noise_sigma = 0;  // so that the two renderings differ by the shadow alone
+  Synthesize(*model, o, dir.Sub("with"), {});
+  o.shadows = false;
+  Synthesize(*model, o, dir.Sub("without"), {});
+  SequenceReader with(dir.Sub("with")), without(dir.Sub("without"));
+  int darker_total = 0;
+  for (int c = 0; c < 4; ++c) {
+    EXPECT_TRUE(SameImages(with.Background(c), without.Background(c)));
+    cv::Mat a, b;
+    with.Image(0, c).convertTo(a, CV_32FC3);
+    without.Image(0, c).convertTo(b, CV_32FC3);
+    cv::Mat darker, brighter;
+    cv::transform(b - a, darker, cv::Matx13f(1, 1, 1));
+    cv::transform(a - b, brighter, cv::Matx13f(1, 1, 1));
+    darker_total += cv::countNonZero(darker > 24);
+    EXPECT_EQ(cv::countNonZero(brighter > 0), 0);
+  }
+  EXPECT_GT(darker_total, 400);
+}
+
+}  // namespace
+}  // namespace mocap

@@ -1,0 +1,255 @@
+// Likelihood plugin "ocm": oriented chamfer matching (paper Eq. 3) and its probabilistic
+// decomposition into one conditional cost per link (paper §3.3-3.4, Eqs. 4-10).
+//
+// Per frame (PrepareFrame): foreground, observation fragments O^c, the directional distance
+// transform, and from the prior pose X-bar the edge prior P(l|o,c) (Eq. 9), the fragment weights
+// W^c_{l,i} = P(x=o_i|l,c) (Eq. 4) and the camera weights P(c|l) (Eq. 5).
+// Per pose (Evaluate): the model fragments Pi^c(X), then
+//   d(pi, O^c) = rho(DT3(pi))                     model -> observation, one lookup each
+//   d(o, Pi^c(X)) = rho(min_pi d_P(o, pi))       observation -> model, grid search
+//   psi^c = mean_o d(o, Pi) + mean_pi d(pi, O)    (Eq. 3), psi = mean over cameras
+//   phi_l^c = sum_i W_{l,i} d(o_i, Pi) + mean_{pi in Pi_l} d(pi, O)   (Eq. 6, hard labels Eq. 10)
+//   phi_l = sum_c P(c|l) phi_l^c                  (Eq. 7)
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+#include <cmath>
+#include <limits>
+
+#include "mocap/edge_prior.h"
+#include "mocap/likelihood.h"
+#include "mocap/observation.h"
+#include "mocap/plugin.h"
+#include "mocap/render.h"
+
+namespace mocap {
+namespace {
+
+struct OcmOptions {
+  ForegroundOptions foreground;
+  EdgeOptions edges;
+  DistanceTransformOptions dt;
+  ContourOptions contour;
+  double sigma = 10.0;        // px, Geman-McClure scale (METHOD.md: not in the paper, [I])
+  double temperature = 15.0;  // T of the edge prior, Eq. (9) [P]
+  bool visibility_weights = true;  // P(c|l) from Eq. (5); false: uniform (the literature's mean)
+  bool decompose = true;      // compute the per-link costs phi_l
+
+  // d_P's orientation weight in px/rad, consistent with the DT's lambda_step per channel.
+  double Lambda() const { return dt.lambda_step * dt.orientations / M_PI; }
+};
+
+OcmOptions ReadOptions(const ConfigNode& node) {
+  ConfigReader r(node);
+  OcmOptions o;
+  o.edges.appearance = r.Choice("edges", "SA", {"S", "SA"}) == "SA";
+  o.foreground.threshold = r.Double("foreground_threshold", o.foreground.threshold, 1, 255);
+  o.edges.canny_low = r.Double("canny_low", o.edges.canny_low, 1, 1000);
+  o.edges.canny_high = r.Double("canny_high", o.edges.canny_high, 1, 1000);
+  o.edges.max_fragments = r.Int("max_fragments", o.edges.max_fragments, 10, 100000);
+  o.dt.orientations = r.Int("orientations", o.dt.orientations, 1, 180);
+  o.dt.lambda_step = r.Double("lambda_step", o.dt.lambda_step, 0, 100);
+  o.dt.truncation = r.Double("truncation_px", o.dt.truncation, 1, 500);
+  o.contour.spacing_px = r.Double("model_spacing_px", o.contour.spacing_px, 0.25, 50);
+  o.contour.occlusion_test = r.Bool("occlusion_test", o.contour.occlusion_test);
+  o.sigma = r.Double("sigma_px", o.sigma, 0.1, 1000);
+  o.temperature = r.Double("temperature", o.temperature, 1e-6, 1e9);
+  o.visibility_weights = r.Choice("camera_weights", "visibility", {"visibility", "uniform"}) == "visibility";
+  o.decompose = r.Bool("decompose", o.decompose);
+  r.Finish();
+  if (o.edges.canny_low > o.edges.canny_high) {
+    throw ConfigError(node.ChildPointer("canny_low"), "must be <= canny_high");
+  }
+  return o;
+}
+
+// Model fragments bucketed into square cells of `cell` px for the nearest-neighbour search of
+// the observation->model term (METHOD.md §3: 3x3 neighbourhood, tau if nothing is found).
+struct FragmentGrid {
+  float cell = 30.f;
+  int cols = 0, rows = 0;
+  std::vector<int> start;         // cols*rows+1 prefix offsets
+  std::vector<Fragment> sorted;   // fragments ordered by cell
+  std::vector<int> cell_of;
+
+  void Build(const std::vector<Fragment>& frags, int width, int height, float cell_px) {
+    cell = cell_px;
+    cols = static_cast<int>(std::ceil(width / cell)) + 1;
+    rows = static_cast<int>(std::ceil(height / cell)) + 1;
+    start.assign(cols * rows + 1, 0);
+    cell_of.resize(frags.size());
+    for (size_t k = 0; k < frags.size(); ++k) {
+      const int cx = std::clamp(static_cast<int>(frags[k].x / cell), 0, cols - 1);
+      const int cy = std::clamp(static_cast<int>(frags[k].y / cell), 0, rows - 1);
+      cell_of[k] = cy * cols + cx;
+      ++start[cell_of[k] + 1];
+    }
+    for (int i = 0; i < cols * rows; ++i) start[i + 1] += start[i];
+    sorted.resize(frags.size());
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (size_t k = 0; k < frags.size(); ++k) sorted[fill[cell_of[k]]++] = frags[k];
+  }
+
+  // min over the 3x3 neighbourhood of d_P(o, pi); `tau` when the neighbourhood is empty.
+  float Nearest(const Fragment& o, float lambda, float tau) const {
+    const int cx = std::clamp(static_cast<int>(o.x / cell), 0, cols - 1);
+    const int cy = std::clamp(static_cast<int>(o.y / cell), 0, rows - 1);
+    float best = std::numeric_limits<float>::max();
+    for (int y = std::max(0, cy - 1); y <= std::min(rows - 1, cy + 1); ++y) {
+      for (int x = std::max(0, cx - 1); x <= std::min(cols - 1, cx + 1); ++x) {
+        const int c = y * cols + x;
+        for (int k = start[c]; k < start[c + 1]; ++k) {
+          const Fragment& p = sorted[k];
+          const float dx = o.x - p.x, dy = o.y - p.y;
+          float dt = std::fabs(o.theta - p.theta);
+          dt = std::min(dt, static_cast<float>(M_PI) - dt);
+          const float d = std::sqrt(dx * dx + dy * dy) + lambda * dt;
+          best = std::min(best, d);
+        }
+      }
+    }
+    return std::min(best, tau);
+  }
+};
+
+class OcmLikelihood final : public Likelihood {
+ public:
+  explicit OcmLikelihood(const ConfigNode& node) : options_(ReadOptions(node)) {}
+
+  bool decomposable() const override { return options_.decompose; }
+
+  void PrepareFrame(const FrameInput& frame, const BodyModel& model, const State& prior) override {
+    model_ = &model;
+    cameras_ = frame.cameras;
+    num_links_ = static_cast<int>(model.links().size());
+    const int nc = static_cast<int>(cameras_.size());
+    views_.assign(nc, View{});
+    // Features of each camera are independent: extract them in parallel (deterministic).
+    Mesh prior_mesh;
+    model.PoseMesh(prior, &prior_mesh);
+    tbb::parallel_for(0, nc, [&](int c) {
+      View& v = views_[c];
+      v.foreground = ExtractForeground(frame.images[c], frame.backgrounds[c], options_.foreground);
+      v.fragments = ExtractEdgeFragments(frame.images[c], v.foreground, options_.edges);
+      v.dt = DirectionalDistanceTransform(v.fragments, cameras_[c].width, cameras_[c].height,
+                                          options_.dt);
+      if (options_.decompose) {
+        const std::vector<Fragment> pi = SynthesizeContourFragments(prior_mesh, cameras_[c], options_.contour);
+        v.prior = ComputeEdgePrior(v.fragments, pi, num_links_, options_.Lambda(), options_.temperature);
+      }
+    });
+    std::vector<EdgePrior> priors;
+    for (const View& v : views_) priors.push_back(v.prior);
+    camera_weight_ = options_.decompose ? CameraWeights(priors, !options_.visibility_weights)
+                                        : Eigen::MatrixXd::Constant(num_links_, nc, 1.0 / nc);
+  }
+
+  // P(c|l), L x C (for diagnostics and tests).
+  const Eigen::MatrixXd& camera_weights() const { return camera_weight_; }
+
+  void Evaluate(const std::vector<State>& poses, CostBatch* out) const override {
+    const int n = static_cast<int>(poses.size());
+    out->total.setZero(n);
+    out->link.setZero(options_.decompose ? n : 0, options_.decompose ? num_links_ : 0);
+    tbb::parallel_for(tbb::blocked_range<int>(0, n), [&](const tbb::blocked_range<int>& range) {
+      Scratch& s = scratch_.local();
+      for (int j = range.begin(); j != range.end(); ++j) EvaluateOne(poses[j], j, &s, out);
+    });
+  }
+
+  ObservationView Observation(int c) const override {
+    ObservationView v;
+    v.foreground = views_[c].foreground;
+    v.fragments = views_[c].fragments;
+    const Eigen::MatrixXd& p = views_[c].prior.label_prob;
+    for (int i = 0; i < p.rows(); ++i) p.row(i).maxCoeff(&v.fragments[i].link);
+    v.camera_weights = camera_weight_.col(c);
+    return v;
+  }
+
+ private:
+  struct View {
+    cv::Mat foreground;
+    std::vector<Fragment> fragments;     // O^c
+    DirectionalDistanceTransform dt;
+    EdgePrior prior;                     // Eqs. (4), (9)
+  };
+  struct Scratch {
+    Mesh mesh;
+    FragmentGrid grid;
+    std::vector<float> d_obs, d_mod;
+  };
+
+  void EvaluateOne(const State& x, int j, Scratch* s, CostBatch* out) const {
+    model_->PoseMesh(x, &s->mesh);
+    const int nc = static_cast<int>(cameras_.size());
+    const float tau = static_cast<float>(options_.dt.truncation);
+    const float lambda = static_cast<float>(options_.Lambda());
+    const double sigma = options_.sigma;
+    double total = 0;
+    for (int c = 0; c < nc; ++c) {
+      const View& v = views_[c];
+      const std::vector<Fragment> pi = SynthesizeContourFragments(s->mesh, cameras_[c], options_.contour);
+      const int no = static_cast<int>(v.fragments.size());
+      const int nm = static_cast<int>(pi.size());
+      if (nm == 0 || no == 0) {  // nothing to match: the worst cost, rho -> 1 on both terms
+        total += 2.0;
+        if (options_.decompose) out->link.row(j) += 2.0 * camera_weight_.col(c).transpose();
+        continue;
+      }
+      s->grid.Build(pi, cameras_[c].width, cameras_[c].height, tau);
+      s->d_obs.resize(no);
+      s->d_mod.resize(nm);
+      double sum_obs = 0, sum_mod = 0;
+      for (int i = 0; i < no; ++i) {
+        s->d_obs[i] = static_cast<float>(GemanMcClure(s->grid.Nearest(v.fragments[i], lambda, tau), sigma));
+        sum_obs += s->d_obs[i];
+      }
+      for (int k = 0; k < nm; ++k) {
+        s->d_mod[k] = static_cast<float>(GemanMcClure(v.dt.Lookup(pi[k].x, pi[k].y, pi[k].theta), sigma));
+        sum_mod += s->d_mod[k];
+      }
+      const double mean_mod = sum_mod / nm;
+      total += sum_obs / no + mean_mod;  // Eq. (3)
+      if (!options_.decompose) continue;
+      // Eq. (6) with hard model labels (Eq. 10); a link without fragments gets the camera's mean
+      // model->observation distance as a neutral second term.
+      std::vector<double> mod_sum(num_links_, 0.0);
+      std::vector<int> mod_count(num_links_, 0);
+      for (int k = 0; k < nm; ++k) {
+        mod_sum[pi[k].link] += s->d_mod[k];
+        ++mod_count[pi[k].link];
+      }
+      const Eigen::Map<const Eigen::VectorXf> d_obs(s->d_obs.data(), no);
+      for (int l = 0; l < num_links_; ++l) {
+        const double a = v.prior.weights.row(l).dot(d_obs.cast<double>());
+        const double b = mod_count[l] > 0 ? mod_sum[l] / mod_count[l] : mean_mod;
+        out->link(j, l) += camera_weight_(l, c) * (a + b);  // Eq. (7)
+      }
+    }
+    out->total[j] = total / nc;
+  }
+
+  OcmOptions options_;
+  const BodyModel* model_ = nullptr;
+  std::vector<Camera> cameras_;
+  int num_links_ = 0;
+  std::vector<View> views_;
+  Eigen::MatrixXd camera_weight_;  // L x C: P(c|l)
+  mutable tbb::enumerable_thread_specific<Scratch> scratch_;
+};
+
+}  // namespace
+}  // namespace mocap
+
+MOCAP_DEFINE_PLUGIN("likelihood", Likelihood, mocap::OcmLikelihood, "ocm",
+                    "Oriented chamfer matching (Eq. 3) with per-link decomposition (Eqs. 4-10)",
+                    "edges (\"SA\"): \"S\" silhouette edges only, \"SA\" silhouette + appearance\n"
+                    "sigma_px (10): Geman-McClure scale\n"
+                    "temperature (15): T of the edge prior, Eq. (9)\n"
+                    "camera_weights (\"visibility\"): P(c|l) by Eq. (5), or \"uniform\"\n"
+                    "decompose (true): compute per-link costs phi_l (Eqs. 6-7)\n"
+                    "orientations (60), lambda_step (0.5), truncation_px (30): directional DT\n"
+                    "foreground_threshold (30), canny_low (40), canny_high (100), max_fragments (1000)\n"
+                    "model_spacing_px (2), occlusion_test (true): model fragment synthesis")

@@ -1,0 +1,224 @@
+// Search plugins "isa", "apf", "hd_isa", "hd_apf": annealing searches over one frame, built from
+// this one source with two switches (see CMakeLists.txt):
+//   MOCAP_ANNEALING_ISA         1: interacting simulated annealing (Gall et al. IJCV 2010)
+//                               0: annealed particle filter (Deutscher & Reid IJCV 2005)
+//   MOCAP_ANNEALING_DECOMPOSED  1: the paper's decomposed search HD (Eqs. 11-12): each link's
+//                               subspace is weighted by its own marginal cost psi_i, resampled
+//                               by its own weights and recombined (crossover by part).
+// The options are the same for all four, so an experiment switches method by one word.
+#include <cmath>
+
+#include "mocap/decomposition.h"
+#include "mocap/particles.h"
+#include "mocap/plugin.h"
+#include "mocap/search.h"
+
+#ifndef MOCAP_ANNEALING_ISA
+#error "define MOCAP_ANNEALING_ISA"
+#endif
+#ifndef MOCAP_ANNEALING_DECOMPOSED
+#error "define MOCAP_ANNEALING_DECOMPOSED"
+#endif
+
+namespace mocap {
+namespace {
+
+constexpr bool kIsa = MOCAP_ANNEALING_ISA;
+constexpr bool kDecomposed = MOCAP_ANNEALING_DECOMPOSED;
+
+struct AnnealingOptions {
+  int layers = 10;
+  int particles = 100;
+  // Survival-rate target of each layer's weights, ESS/N (bodytrack's AnnealingFactor; the
+  // "annealing schedule parameter" alpha = 0.2 of the paper for ISA, 0.5 for APF).
+  double alpha = kIsa ? 0.2 : 0.5;
+  // Adaptive diffusion: Sigma = gamma/(N-1) sum (x - mean)(x - mean)^T + delta I (Gall; gamma=0.4).
+  double gamma = 0.4;
+  double delta_mm2 = 1.0, delta_rad2 = 1e-4;
+  // Covariance of the diffusion: "full", "block" (per link), "diagonal". HD always uses block
+  // (independent block resampling removes cross-block correlation, METHOD.md §5c).
+  std::string covariance = kDecomposed ? "block" : "full";
+  // Spread of the first layer around the prediction (METHOD.md §5: 30 mm, 0.05 / 0.15 rad).
+  double init_translation_mm = 30, init_global_rad = 0.05, init_joint_rad = 0.15;
+  // APF only: probability that a particle is rebuilt by crossover, every coordinate from an
+  // independently resampled parent (Deutscher & Reid).
+  double crossover = 0.0;
+  // HD only: beta per subspace (ESS/N = alpha per block) or one beta from the overall cost.
+  bool per_subspace_beta = true;
+  MarginalOptions marginal;
+};
+
+AnnealingOptions ReadOptions(const ConfigNode& node) {
+  ConfigReader r(node);
+  AnnealingOptions o;
+  o.layers = r.Int("layers", o.layers, 1, 1000);
+  o.particles = r.Int("particles", o.particles, 2, 100000);
+  o.alpha = r.Double("alpha", o.alpha, 1e-3, 0.999);
+  o.gamma = r.Double("gamma", o.gamma, 0, 10);
+  o.delta_mm2 = r.Double("delta_mm2", o.delta_mm2, 0, 1e6);
+  o.delta_rad2 = r.Double("delta_rad2", o.delta_rad2, 0, 10);
+  o.covariance = r.Choice("covariance", o.covariance, {"full", "block", "diagonal"});
+  o.init_translation_mm = r.Double("init_translation_mm", o.init_translation_mm, 0, 1e4);
+  o.init_global_rad = r.Double("init_global_rad", o.init_global_rad, 0, 10);
+  o.init_joint_rad = r.Double("init_joint_rad", o.init_joint_rad, 0, 10);
+  o.crossover = r.Double("crossover", o.crossover, 0, 1);
+  o.per_subspace_beta = r.Choice("beta", "per_subspace", {"per_subspace", "shared"}) == "per_subspace";
+  o.marginal.augment_torso = r.Bool("augment_torso", o.marginal.augment_torso);
+  o.marginal.chain = r.Choice("marginal", "chain", {"chain", "conditional"}) == "chain";
+  r.Finish();
+  return o;
+}
+
+class AnnealingSearch final : public SearchStage {
+ public:
+  explicit AnnealingSearch(const ConfigNode& node) : o_(ReadOptions(node)) {}
+
+  std::int64_t SamplesPerFrame() const override {
+    return static_cast<std::int64_t>(o_.layers) * o_.particles;
+  }
+
+  State Run(const State& start, SearchContext& ctx) override {
+    const BodyModel& model = ctx.model();
+    const auto& links = model.links();
+    const int n = o_.particles, L = static_cast<int>(links.size());
+    std::mt19937_64& rng = ctx.rng();
+    std::vector<State> x(n, start);
+    InitialSpread(model, &x, rng);
+
+    CostBatch costs;
+    Eigen::MatrixXd w;  // N x B: weights per block (B = 1 for the plain searches)
+    for (int m = 0; m < o_.layers; ++m) {
+      ctx.Evaluate(x, &costs);
+      ctx.RecordLayer(costs.total.mean());
+      w = Weights(model, costs);
+      if (m + 1 == o_.layers) break;
+      std::vector<State> selected = Select(model, x, w, rng);
+      Mutate(model, &selected, rng);
+      x.swap(selected);
+    }
+    // Estimate: the weighted mean, per block with its own weights for HD.
+    if (!kDecomposed) return WeightedMean(model, x, w.col(0));
+    State estimate = start;
+    for (int l = 0; l < L; ++l) {
+      WeightedMeanBlock(model, x, w.col(l), links[l].dof_offset, links[l].dof_count, &estimate);
+    }
+    model.ReflectIntoLimits(&estimate);
+    return estimate;
+  }
+
+ private:
+  void InitialSpread(const BodyModel& model, std::vector<State>* x, std::mt19937_64& rng) const {
+    std::normal_distribution<double> g(0.0, 1.0);
+    const auto& kinds = model.dof_kinds();
+    const int root_dofs = model.links()[0].dof_count;
+    for (State& s : *x) {
+      for (int d = 0; d < s.size(); ++d) {
+        const double sd = kinds[d] == DofKind::kTranslation ? o_.init_translation_mm
+                          : d < root_dofs                    ? o_.init_global_rad
+                                                             : o_.init_joint_rad;
+        s[d] += sd * g(rng);
+      }
+      model.ReflectIntoLimits(&s);
+    }
+  }
+
+  // Eq. (11) for the plain searches (one column), Eq. (12) per link for HD (L columns).
+  Eigen::MatrixXd Weights(const BodyModel& model, const CostBatch& costs) const {
+    if (!kDecomposed) {
+      Eigen::MatrixXd w(costs.total.size(), 1);
+      w.col(0) = AnnealedWeights(costs.total, SolveBeta(costs.total, o_.alpha));
+      return w;
+    }
+    if (costs.link.cols() == 0) {
+      throw std::runtime_error("decomposed search needs a likelihood with per-link costs "
+                               "(e.g. ocm with decompose: true)");
+    }
+    const Eigen::MatrixXd psi = MarginalCosts(model, costs.link, o_.marginal);
+    const double shared_beta = o_.per_subspace_beta ? 0.0 : SolveBeta(costs.total, o_.alpha);
+    Eigen::MatrixXd w(psi.rows(), psi.cols());
+    for (int l = 0; l < psi.cols(); ++l) {
+      const double beta = o_.per_subspace_beta ? SolveBeta(psi.col(l), o_.alpha) : shared_beta;
+      w.col(l) = AnnealedWeights(psi.col(l), beta);
+    }
+    return w;
+  }
+
+  // Selection. ISA: keep sample j with probability w_j / max w, otherwise replace it by a draw
+  // from w (Gall's interaction with epsilon_t = 1 / max w). APF: multinomial resampling, with
+  // optional per-coordinate crossover. HD applies the rule to every link's block with that
+  // block's weights, which recombines blocks of different samples (crossover by part).
+  std::vector<State> Select(const BodyModel& model, const std::vector<State>& x,
+                            const Eigen::MatrixXd& w, std::mt19937_64& rng) const {
+    const int n = static_cast<int>(x.size());
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    std::vector<State> out(n, x[0]);
+    auto pick = [&](const Eigen::VectorXd& wb, int j) {
+      if (kIsa) {
+        const double wmax = wb.maxCoeff();
+        if (u(rng) < wb[j] / wmax) return j;
+      }
+      return DrawIndex(wb, rng);
+    };
+    if (!kDecomposed) {
+      const Eigen::VectorXd wb = w.col(0);
+      for (int j = 0; j < n; ++j) {
+        out[j] = x[pick(wb, j)];
+        if (!kIsa && o_.crossover > 0 && u(rng) < o_.crossover) {
+          for (int d = 0; d < out[j].size(); ++d) out[j][d] = x[DrawIndex(wb, rng)][d];
+        }
+      }
+      return out;
+    }
+    const auto& links = model.links();
+    for (size_t l = 0; l < links.size(); ++l) {
+      const Eigen::VectorXd wb = w.col(l);
+      for (int j = 0; j < n; ++j) {
+        const int src = pick(wb, j);
+        out[j].segment(links[l].dof_offset, links[l].dof_count) =
+            x[src].segment(links[l].dof_offset, links[l].dof_count);
+      }
+    }
+    return out;
+  }
+
+  // Adaptive diffusion from the selected set's covariance (Gall: gamma/(N-1) sum ... + delta I).
+  void Mutate(const BodyModel& model, std::vector<State>* x, std::mt19937_64& rng) const {
+    const int dim = static_cast<int>(x->front().size());
+    const auto& kinds = model.dof_kinds();
+    auto regularize = [&](Eigen::MatrixXd* cov, int offset) {
+      *cov *= o_.gamma;
+      for (int i = 0; i < cov->rows(); ++i) {
+        (*cov)(i, i) += kinds[offset + i] == DofKind::kTranslation ? o_.delta_mm2 : o_.delta_rad2;
+      }
+    };
+    if (o_.covariance == "full") {
+      Eigen::MatrixXd cov = SampleCovariance(*x, 0, dim);
+      regularize(&cov, 0);
+      Diffuse(cov, 0, x, rng);
+    } else {
+      for (const LinkInfo& l : model.links()) {
+        Eigen::MatrixXd cov = SampleCovariance(*x, l.dof_offset, l.dof_count);
+        if (o_.covariance == "diagonal") cov = Eigen::MatrixXd(cov.diagonal().asDiagonal());
+        regularize(&cov, l.dof_offset);
+        Diffuse(cov, l.dof_offset, x, rng);
+      }
+    }
+    for (State& s : *x) model.ReflectIntoLimits(&s);
+  }
+
+  AnnealingOptions o_;
+};
+
+}  // namespace
+}  // namespace mocap
+
+MOCAP_DEFINE_PLUGIN("search", SearchStage, mocap::AnnealingSearch, MOCAP_SEARCH_NAME,
+                    MOCAP_SEARCH_SUMMARY,
+                    "layers (10), particles (100): the budget is layers x particles per frame\n"
+                    "alpha (ISA 0.2, APF 0.5): survival-rate target of each layer's weights\n"
+                    "gamma (0.4), delta_mm2 (1), delta_rad2 (1e-4): adaptive diffusion\n"
+                    "covariance (full; HD: block): full | block | diagonal\n"
+                    "init_translation_mm (30), init_global_rad (0.05), init_joint_rad (0.15)\n"
+                    "crossover (0): APF per-coordinate crossover probability\n"
+                    "beta (per_subspace): HD: per_subspace | shared\n"
+                    "marginal (chain): HD: chain | conditional; augment_torso (true)")

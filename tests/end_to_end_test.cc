@@ -1,0 +1,165 @@
+// End-to-end runs of the `mocap` command: a short tracking run, --set, thread-count
+// independence, `check` over experiments/, and clear errors on bad input.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "mocap/config.h"
+#include "mocap/io.h"
+#include "test_util.h"
+
+namespace mocap {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kMocap = std::string(MOCAP_BINARY_DIR) + "/bin/mocap";
+const std::string kPlugins = std::string(" --plugin-dir ") + MOCAP_PLUGIN_DIR;
+
+// A 3-frame walk tracked with a small ISA budget.
+Json TinyManifest(const std::string& data) {
+  return Json::parse(R"({
+    "name": "tiny",
+    "seed": 4,
+    "dataset": {"path": ")" + data + R"(", "synthesize": {"frames": 3, "seed": 2}},
+    "model": {"type": "cone_body"},
+    "likelihood": {"type": "ocm"},
+    "search": [{"type": "isa", "options": {"layers": 4, "particles": 30}}],
+    "prediction": {"type": "constant_velocity"},
+    "output": {"overlays": 1}
+  })");
+}
+
+std::string WriteManifest(const std::string& dir, const Json& m) {
+  const std::string path = dir + "/manifest.json";
+  WriteFileAtomic(path, m.dump(2));
+  return path;
+}
+
+std::vector<std::string> Lines(const std::string& path) {
+  std::ifstream in(path);
+  std::vector<std::string> lines;
+  for (std::string l; std::getline(in, l);) lines.push_back(l);
+  return lines;
+}
+
+class EndToEnd : public ::testing::Test {
+ protected:
+  static std::string Data() { return std::string(MOCAP_BINARY_DIR) + "/test_output/e2e_walk"; }
+};
+
+TEST_F(EndToEnd, ThreeFrameRunWritesTheOutputContract) {
+  const std::string dir = testing::FreshDir("e2e_run");
+  const std::string manifest = WriteManifest(dir, TinyManifest(Data()));
+  ASSERT_EQ(testing::Shell(kMocap + " run " + manifest + " --out " + dir + "/out" + kPlugins, dir + "/log"), 0)
+      << ReadFile(dir + "/log");
+  const Json s = Json::parse(ReadFile(dir + "/out/summary.json"));
+  ASSERT_EQ(s["runs"].size(), 1u);
+  const Json& r = s["runs"][0];
+  for (const char* key : {"name", "sequence", "model", "likelihood", "search", "samples_per_frame", "seed",
+                          "frames", "error_mm", "relative_error_mm", "seconds_per_frame", "likelihood_evaluations"}) {
+    EXPECT_TRUE(r.contains(key)) << key;
+  }
+  EXPECT_EQ(r["frames"], 3);
+  EXPECT_EQ(r["samples_per_frame"], 120);
+  EXPECT_EQ(r["likelihood_evaluations"], 360);
+  EXPECT_EQ(r["search"], Json::array({"isa"}));
+  // Tracking from the true first pose keeps the error small even with this tiny budget.
+  EXPECT_LT(r["error_mm"]["mean"].get<double>(), 80.0);
+  EXPECT_GT(r["error_mm"]["mean"].get<double>(), 0.0);
+  const auto lines = Lines(dir + "/out/" + r["name"].get<std::string>() + "/frames.jsonl");
+  ASSERT_EQ(lines.size(), 4u);
+  const Json provenance = Json::parse(lines[0]);
+  for (const char* key : {"mocap_version", "git_commit", "manifest", "plugins", "seed", "host"}) {
+    EXPECT_TRUE(provenance.contains(key)) << key;
+  }
+  EXPECT_EQ(Json::parse(lines[1])["pose"].size(), 25u);
+  EXPECT_TRUE(fs::exists(dir + "/out/tiny/overlay_00000.png"));
+  // Re-running skips the finished run.
+  ASSERT_EQ(testing::Shell(kMocap + " run " + manifest + " --out " + dir + "/out" + kPlugins, dir + "/log2"), 0);
+  EXPECT_NE(ReadFile(dir + "/log2").find("skipped"), std::string::npos);
+}
+
+TEST_F(EndToEnd, SetChangesTheRunAndIsRecorded) {
+  const std::string dir = testing::FreshDir("e2e_set");
+  const std::string manifest = WriteManifest(dir, TinyManifest(Data()));
+  ASSERT_EQ(testing::Shell(kMocap + " run " + manifest + " --max-frames 1 --out " + dir +
+                               "/out --set /search/0/options/particles=10" + kPlugins, dir + "/log"), 0)
+      << ReadFile(dir + "/log");
+  const Json s = Json::parse(ReadFile(dir + "/out/summary.json"));
+  EXPECT_EQ(s["runs"][0]["samples_per_frame"], 40);
+  EXPECT_EQ(s["manifest"]["overrides"][0], "/search/0/options/particles=10");
+  const Json provenance = Json::parse(Lines(dir + "/out/tiny/frames.jsonl")[0]);
+  EXPECT_EQ(provenance["manifest"]["search"][0]["options"]["particles"], 10);
+}
+
+TEST_F(EndToEnd, SameSeedSameResultsWithOneOrTwoThreads) {
+  const std::string dir = testing::FreshDir("e2e_threads");
+  const std::string manifest = WriteManifest(dir, TinyManifest(Data()));
+  for (int t : {1, 2}) {
+    ASSERT_EQ(testing::Shell(kMocap + " run " + manifest + " --max-frames 2 --threads " + std::to_string(t) +
+                                 " --out " + dir + "/t" + std::to_string(t) + kPlugins, dir + "/log"), 0)
+        << ReadFile(dir + "/log");
+  }
+  const std::string a = ReadFile(dir + "/t1/tiny/frames.jsonl");
+  EXPECT_FALSE(a.empty());
+  EXPECT_EQ(a, ReadFile(dir + "/t2/tiny/frames.jsonl"));
+}
+
+TEST_F(EndToEnd, CheckPassesOnEveryExperimentAndFailsWithThePath) {
+  const std::string dir = testing::FreshDir("e2e_check");
+  int n = 0;
+  for (const auto& e : fs::directory_iterator(std::string(MOCAP_SOURCE_DIR) + "/experiments")) {
+    if (e.path().extension() != ".json") continue;
+    ++n;
+    EXPECT_EQ(testing::Shell(kMocap + " check " + e.path().string() + kPlugins, dir + "/log"), 0)
+        << e.path() << ": " << ReadFile(dir + "/log");
+  }
+  EXPECT_GT(n, 0);
+  Json broken = TinyManifest(Data());
+  broken["search"][0]["options"]["layers"] = 0;
+  const std::string path = WriteManifest(dir, broken);
+  EXPECT_EQ(testing::Shell(kMocap + " check " + path + kPlugins, dir + "/log"), 1);
+  EXPECT_NE(ReadFile(dir + "/log").find("/search/0/options/layers: must be >= 1, got 0"), std::string::npos)
+      << ReadFile(dir + "/log");
+}
+
+// Each bad input: exit status 1, one line of error naming the culprit, no output folder left.
+TEST_F(EndToEnd, BadInputGivesOneClearErrorAndNoOutput) {
+  const std::string dir = testing::FreshDir("e2e_bad");
+  auto expect_error = [&](const std::string& args, const std::string& needle) {
+    const std::string out = dir + "/out";
+    fs::remove_all(out);
+    const int rc = testing::Shell(kMocap + " run -q " + args + " --out " + out + kPlugins, dir + "/log");
+    const std::string log = ReadFile(dir + "/log");
+    EXPECT_EQ(rc, 1) << args << ": " << log;
+    EXPECT_NE(log.find(needle), std::string::npos) << args << ": " << log;
+    EXPECT_EQ(std::count(log.begin(), log.end(), '\n'), 1) << log;
+    EXPECT_FALSE(fs::exists(out)) << args << ": output left behind";
+  };
+  expect_error(dir + "/missing.json", "missing.json: cannot read manifest");
+  Json wrong_type = TinyManifest(Data());
+  wrong_type["search"][0]["options"]["particles"] = "many";
+  expect_error(WriteManifest(dir, wrong_type), "/search/0/options/particles: must be an integer");
+  Json unknown = TinyManifest(Data());
+  unknown["likelihood"]["type"] = "nope";
+  expect_error(WriteManifest(dir, unknown), "/likelihood/type: unknown likelihood plugin \"nope\"");
+  // A copy of a real sequence with a calibration file removed, then with a truncated image.
+  const std::string seq = dir + "/seq";
+  ASSERT_EQ(testing::Shell(kMocap + " synth --frames 2 --out " + seq + kPlugins, dir + "/log"), 0) << ReadFile(dir + "/log");
+  Json plain = TinyManifest(seq);
+  plain["dataset"].erase("synthesize");
+  const std::string manifest = WriteManifest(dir, plain);
+  fs::copy_file(seq + "/calibration/C2.cal", dir + "/C2.cal");
+  fs::remove(seq + "/calibration/C2.cal");
+  expect_error(manifest, "calibration/C2.cal");
+  fs::copy_file(dir + "/C2.cal", seq + "/calibration/C2.cal");
+  const std::string image = seq + "/images/C3/00001.png";
+  const std::string bytes = ReadFile(image).substr(0, 40);
+  { std::ofstream(image, std::ios::binary | std::ios::trunc) << bytes; }
+  expect_error(manifest, "00001.png");
+}
+
+}  // namespace
+}  // namespace mocap

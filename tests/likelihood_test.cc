@@ -1,0 +1,139 @@
+// The OCM likelihood plugin on a real synthetic frame (rendered, background-subtracted).
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "mocap/body_model.h"
+#include "mocap/likelihood.h"
+#include "mocap/sequence.h"
+#include "mocap/skeleton.h"
+#include "mocap/synth.h"
+#include "test_util.h"
+
+namespace mocap {
+namespace {
+
+class OcmOnSyntheticFrame : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new std::string(std::string(MOCAP_BINARY_DIR) + "/test_output/likelihood_walk");
+    registry_ = testing::BuildTreeRegistry().release();
+    const Json empty = Json::object();
+    model_ = registry_->CreateModel("cone_body", ConfigNode(empty, "/m"), "/t");
+    if (!std::filesystem::exists(*dir_ + "/sequence.json")) {
+      SynthOptions o;
+      o.frames = 2;
+      o.seed = 3;
+      Synthesize(*model_, o, *dir_, nullptr);
+    }
+  }
+  static void TearDownTestSuite() {
+    model_.reset();
+    delete registry_;
+    delete dir_;
+  }
+
+  std::shared_ptr<Likelihood> Make(const Json& options) {
+    return registry_->CreateLikelihood("ocm", ConfigNode(options, "/likelihood/options"), "/t");
+  }
+  FrameInput Frame(const SequenceReader& seq, int f) {
+    FrameInput in;
+    in.frame = f;
+    in.cameras = seq.cameras();
+    for (size_t c = 0; c < seq.cameras().size(); ++c) {
+      in.images.push_back(seq.Image(f, static_cast<int>(c)));
+      in.backgrounds.push_back(seq.Background(static_cast<int>(c)));
+    }
+    return in;
+  }
+
+  static std::string* dir_;
+  static PluginRegistry* registry_;
+  static std::shared_ptr<BodyModel> model_;
+};
+std::string* OcmOnSyntheticFrame::dir_ = nullptr;
+PluginRegistry* OcmOnSyntheticFrame::registry_ = nullptr;
+std::shared_ptr<BodyModel> OcmOnSyntheticFrame::model_;
+
+TEST_F(OcmOnSyntheticFrame, TruePoseCostsLessThanPerturbedPoses) {
+  SequenceReader seq(*dir_);
+  const State truth = seq.states()[1];
+  for (const char* edges : {"SA", "S"}) {
+    auto lik = Make({{"edges", edges}});
+    lik->PrepareFrame(Frame(seq, 1), *model_, seq.states()[0]);
+    std::vector<State> poses = {truth};
+    const auto& links = model_->links();
+    // Translations of 40 mm, a global turn, and each limb joint moved by 0.3 rad.
+    for (int d = 0; d < 3; ++d) {
+      poses.push_back(truth);
+      poses.back()[d] += 40;
+    }
+    poses.push_back(truth);
+    poses.back()[3] += 0.15;
+    for (size_t l = 1; l < links.size(); ++l) {
+      poses.push_back(truth);
+      poses.back()[links[l].dof_offset] += (links[l].dof_count == 1 ? 0.35 : 0.3);
+      model_->ReflectIntoLimits(&poses.back());
+    }
+    CostBatch costs;
+    lik->Evaluate(poses, &costs);
+    for (size_t j = 1; j < poses.size(); ++j) {
+      EXPECT_LT(costs.total[0], costs.total[j]) << edges << " perturbation " << j;
+    }
+  }
+}
+
+TEST_F(OcmOnSyntheticFrame, MovingOneForearmChangesOnlyItsCost) {
+  SequenceReader seq(*dir_);
+  auto lik = Make(Json::object());
+  lik->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  const State truth = seq.states()[0];
+  State moved = truth;
+  const int lla = model_->LinkIndex("left_lower_arm");
+  moved[model_->links()[lla].dof_offset] += 0.5;
+  CostBatch costs;
+  lik->Evaluate({truth, moved}, &costs);
+  ASSERT_EQ(costs.link.cols(), static_cast<int>(model_->links().size()));
+  const double arm_change = std::fabs(costs.link(1, lla) - costs.link(0, lla));
+  EXPECT_GT(arm_change, 0.02);
+  for (const char* name : {"head", "left_upper_leg", "left_lower_leg", "right_upper_leg", "right_lower_leg"}) {
+    const int l = model_->LinkIndex(name);
+    EXPECT_LT(std::fabs(costs.link(1, l) - costs.link(0, l)), 0.01 * arm_change) << name;
+  }
+}
+
+TEST_F(OcmOnSyntheticFrame, CameraWeightsSumToOneAndFollowVisibility) {
+  SequenceReader seq(*dir_);
+  auto lik = Make(Json::object());
+  lik->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  const int nc = static_cast<int>(seq.cameras().size());
+  Eigen::MatrixXd pc(model_->links().size(), nc);
+  for (int c = 0; c < nc; ++c) {
+    const ObservationView v = lik->Observation(c);
+    ASSERT_EQ(v.camera_weights.size(), pc.rows());
+    pc.col(c) = v.camera_weights;
+    EXPECT_GT(v.fragments.size(), 200u);
+    EXPECT_GT(cv::countNonZero(v.foreground), 2000);
+  }
+  for (int l = 0; l < pc.rows(); ++l) EXPECT_NEAR(pc.row(l).sum(), 1.0, 1e-9);
+  // Uniform camera weights are the plain average.
+  auto uniform = Make({{"camera_weights", "uniform"}});
+  uniform->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  EXPECT_NEAR(uniform->Observation(0).camera_weights[0], 1.0 / nc, 1e-12);
+}
+
+TEST_F(OcmOnSyntheticFrame, ResultDoesNotDependOnBatchComposition) {
+  SequenceReader seq(*dir_);
+  auto lik = Make(Json::object());
+  lik->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  std::vector<State> poses(64, seq.states()[0]);
+  for (size_t j = 0; j < poses.size(); ++j) poses[j][0] += static_cast<double>(j);
+  CostBatch all, one;
+  lik->Evaluate(poses, &all);
+  lik->Evaluate({poses[37]}, &one);
+  EXPECT_EQ(all.total[37], one.total[0]);
+  EXPECT_EQ(all.link.row(37), one.link.row(0));
+}
+
+}  // namespace
+}  // namespace mocap
