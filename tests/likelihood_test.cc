@@ -63,7 +63,8 @@ TEST_F(OcmOnSyntheticFrame, TruePoseCostsLessThanPerturbedPoses) {
     lik->PrepareFrame(Frame(seq, 1), *model_, seq.states()[0]);
     std::vector<State> poses = {truth};
     const auto& links = model_->links();
-    // Translations of 40 mm, a global turn, and each limb joint moved by 0.3 rad.
+    // Translations of 40 mm, a global turn, and each joint bent by 0.3 rad (the middle Euler
+    // angle b of 3-DOF joints: twists of a near-symmetric cone about its own axis are unobservable).
     for (int d = 0; d < 3; ++d) {
       poses.push_back(truth);
       poses.back()[d] += 40;
@@ -72,7 +73,7 @@ TEST_F(OcmOnSyntheticFrame, TruePoseCostsLessThanPerturbedPoses) {
     poses.back()[3] += 0.15;
     for (size_t l = 1; l < links.size(); ++l) {
       poses.push_back(truth);
-      poses.back()[links[l].dof_offset] += (links[l].dof_count == 1 ? 0.35 : 0.3);
+      poses.back()[links[l].dof_offset + (links[l].dof_count == 3 ? 1 : 0)] += 0.3;
       model_->ReflectIntoLimits(&poses.back());
     }
     CostBatch costs;
@@ -98,7 +99,9 @@ TEST_F(OcmOnSyntheticFrame, MovingOneForearmChangesOnlyItsCost) {
   EXPECT_GT(arm_change, 0.02);
   for (const char* name : {"head", "left_upper_leg", "left_lower_leg", "right_upper_leg", "right_lower_leg"}) {
     const int l = model_->LinkIndex(name);
-    EXPECT_LT(std::fabs(costs.link(1, l) - costs.link(0, l)), 0.01 * arm_change) << name;
+    // Not exactly zero: Eq. (6)'s observation->model term uses the whole model set, so a leg's
+    // observation fragments that lie near the moved forearm see a (tiny-weighted) change.
+    EXPECT_LT(std::fabs(costs.link(1, l) - costs.link(0, l)), 0.05 * arm_change) << name;
   }
 }
 
