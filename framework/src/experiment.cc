@@ -330,13 +330,21 @@ cv::Scalar LinkColour(int link) {
 // The estimated model's contour fragments (coloured by link) and the true joints (white) drawn
 // over every camera, tiled two across.
 void WriteOverlay(const std::string& path, const SequenceReader& seq, int frame,
-                  const BodyModel& model, const State& estimate, const Endpoints* truth) {
+                  const BodyModel& model, const State& estimate, const Endpoints* truth,
+                  const Likelihood& likelihood) {
   Mesh mesh;
   model.PoseMesh(estimate, &mesh);
   std::vector<cv::Mat> tiles;
   for (size_t c = 0; c < seq.cameras().size(); ++c) {
     cv::Mat img = seq.Image(frame, static_cast<int>(c)).clone();
     const Camera& cam = seq.cameras()[c];
+    // The observation: background darkened, observed edge fragments in black.
+    const ObservationView obs = likelihood.Observation(static_cast<int>(c));
+    if (!obs.foreground.empty()) {
+      cv::Mat dim = img * 0.45;
+      dim.copyTo(img, obs.foreground == 0);  // the background darkened: the foreground stands out
+    }
+    for (const Fragment& f : obs.fragments) img.at<cv::Vec3b>(cvRound(f.y), cvRound(f.x)) = cv::Vec3b(0, 0, 0);
     ContourOptions co;
     co.spacing_px = 1.0;
     for (const Fragment& f : SynthesizeContourFragments(mesh, cam, co)) {
@@ -502,7 +510,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
     if (std::find(overlay_frames.begin(), overlay_frames.end(), f) != overlay_frames.end()) {
       char name[64];
       std::snprintf(name, sizeof(name), "/overlay_%05d.png", f);
-      WriteOverlay(run_dir + name, seq, f, *model, x, &seq.endpoints()[f]);
+      WriteOverlay(run_dir + name, seq, f, *model, x, &seq.endpoints()[f], *likelihood);
     }
     if (!options.quiet) {
       const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

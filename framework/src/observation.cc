@@ -92,10 +92,15 @@ cv::Mat ExtractForeground(const cv::Mat& image_bgr, const cv::Mat& background_bg
 
   // Blurring both images before differencing suppresses sensor noise and JPEG artefacts that
   // would otherwise survive the threshold as isolated pixels.
-  cv::Mat image = image_bgr, background = background_bgr;
+  // Blur into fresh images: `cv::Mat image = image_bgr` would share the caller's pixels, and
+  // GaussianBlur would then overwrite them (the background got blurred again every frame).
+  cv::Mat image, background;
   if (options.blur_sigma > 0.0) {
     cv::GaussianBlur(image_bgr, image, cv::Size(0, 0), options.blur_sigma);
     cv::GaussianBlur(background_bgr, background, cv::Size(0, 0), options.blur_sigma);
+  } else {
+    image = image_bgr;
+    background = background_bgr;
   }
   cv::Mat diff;
   cv::absdiff(image, background, diff);

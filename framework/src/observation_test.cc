@@ -404,3 +404,22 @@ TEST(ExtractEdgeFragmentsTest, ValidatesInputsAndHandlesImageBorder) {
 
 }  // namespace
 }  // namespace mocap
+
+namespace mocap {
+namespace {
+
+// Regression: the blur used to write into the caller's images through a shared cv::Mat header.
+TEST(ExtractForeground, LeavesItsInputsUntouched) {
+  cv::Mat image(60, 80, CV_8UC3), background(60, 80, CV_8UC3);
+  cv::randu(image, 0, 255);
+  cv::randu(background, 0, 255);
+  const cv::Mat image_copy = image.clone(), background_copy = background.clone();
+  ForegroundOptions options;
+  options.blur_sigma = 1.5;
+  ExtractForeground(image, background, options);
+  EXPECT_EQ(cv::norm(image, image_copy, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(background, background_copy, cv::NORM_INF), 0.0);
+}
+
+}  // namespace
+}  // namespace mocap
