@@ -57,15 +57,7 @@ int Report(const std::vector<std::string>& args) {
   std::vector<std::string> config_order;
   for (const auto& r : summary["runs"]) {
     const std::string seq = SequenceName(r["sequence"].get<std::string>());
-    std::string config = r.value("config", std::string());
-    // A sequence axis is part of the label; strip it so configs line up across sequences.
-    const std::string seq_label = "seq" + seq;
-    if (auto p = config.find(seq_label); p != std::string::npos) {
-      config.erase(p, seq_label.size());
-      while (!config.empty() && config.front() == '_') config.erase(0, 1);
-      if (auto q = config.find("__"); q != std::string::npos) config.erase(q, 1);
-      while (!config.empty() && config.back() == '_') config.pop_back();
-    }
+    std::string config = r.value("config", std::string());  // grid labels without the sequence
     if (config.empty()) config = r["search"].dump();
     if (std::find(config_order.begin(), config_order.end(), config) == config_order.end()) {
       config_order.push_back(config);

@@ -213,10 +213,14 @@ std::vector<RunSpec> ExpandRuns(const Json& manifest) {
   std::vector<size_t> idx(axes.size(), 0);
   while (true) {
     Json m = base;
-    std::string config;
+    std::string config, label;
     for (size_t a = 0; a < axes.size(); ++a) {
       const Point& p = axes[a][idx[a]];
-      config += (config.empty() ? "" : "_") + p.label;
+      label += (label.empty() ? "" : "_") + p.label;
+      // An axis that edits the dataset picks the sequence; it is not part of the configuration
+      // (the report lines configurations up across sequences).
+      const bool dataset_axis = !p.edits.empty() && p.edits[0].first.rfind("/dataset", 0) == 0;
+      if (!dataset_axis) config += (config.empty() ? "" : "_") + p.label;
       for (const auto& [pointer, value] : p.edits) {
         Json::json_pointer ptr;
         try {
@@ -237,7 +241,7 @@ std::vector<RunSpec> ExpandRuns(const Json& manifest) {
       s.config = config;
       s.repeat = r;
       s.seed = top.seed + static_cast<std::uint64_t>(r);
-      s.name = SafeName((config.empty() ? top.name : config) +
+      s.name = SafeName((label.empty() ? top.name : label) +
                         (top.repeats > 1 ? "_r" + std::to_string(r) : ""));
       s.manifest = m;
       s.manifest["seed"] = s.seed;
