@@ -21,7 +21,8 @@ TEST(PluginRegistry, FindsEveryPluginOfTheBuild) {
   auto registry = testing::BuildTreeRegistry();
   for (const auto& [kind, name] : std::vector<std::pair<std::string, std::string>>{
            {"model", "cone_body"}, {"likelihood", "ocm"}, {"search", "isa"}, {"search", "apf"},
-           {"search", "hd_isa"}, {"search", "hd_apf"}}) {
+           {"search", "hd_isa"}, {"search", "hd_apf"}, {"search", "partitioned"},
+           {"search", "ceres_refine"}}) {
     const PluginRecord* r = registry->Find(kind, name);
     ASSERT_NE(r, nullptr) << kind << " " << name;
     EXPECT_NE(r->file.find(".so"), std::string::npos);

@@ -71,7 +71,7 @@ struct Fixture {
     for (int s = 0; s < seeds; ++s) {
       SearchContext ctx(*model, lik, 100 + s);
       const State x = search->Run(start, ctx);
-      EXPECT_EQ(ctx.evaluations(), layers * particles);
+      if (type != "partitioned") EXPECT_EQ(ctx.evaluations(), layers * particles);
       sum += lik.Cost(x);
     }
     return sum / seeds;
@@ -97,7 +97,7 @@ TEST(AnnealingSearch, EveryVariantImprovesOnTheStart) {
   Fixture f;
   QuadraticLikelihood lik(*f.model, f.target);
   const double start_cost = lik.Cost(f.start);
-  for (const char* type : {"isa", "apf", "hd_isa", "hd_apf"}) {
+  for (const char* type : {"isa", "apf", "hd_isa", "hd_apf", "partitioned"}) {
     EXPECT_LT(f.MeanCost(type, 10, 100, 2), 0.5 * start_cost) << type;
   }
 }
@@ -129,6 +129,17 @@ TEST(AnnealingSearch, DecomposedIsaNeedsFewerEvaluationsOnASeparableCost) {
   // ISA needs at least 4x the evaluations of HD (or does not get there within 16x).
   EXPECT_TRUE(isa_particles == 0 || isa_particles >= 100)
       << "HD cost at 25 particles " << hd_cost << "; ISA matched it with " << isa_particles;
+}
+
+TEST(CeresRefine, ConvergesOnASmoothCostFromANearbyStart) {
+  Fixture f;
+  QuadraticLikelihood lik(*f.model, f.target);
+  const Json options = {{"iterations", 30}};
+  auto refine = f.registry->CreateSearch("ceres_refine", ConfigNode(options, "/o"), "/t");
+  SearchContext ctx(*f.model, lik, 1);
+  const State x = refine->Run(f.start, ctx);
+  EXPECT_LT(lik.Cost(x), 0.01 * lik.Cost(f.start));
+  EXPECT_GT(ctx.evaluations(), 0);
 }
 
 TEST(Decomposition, MarginalCostsFollowTheKinematicChain) {

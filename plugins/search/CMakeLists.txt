@@ -1,1 +1,3 @@
 add_subdirectory(annealing)
+add_subdirectory(ceres_refine)
+add_subdirectory(partitioned)

@@ -1,0 +1,1 @@
+mocap_add_plugin(search partitioned partitioned.cc)
