@@ -21,6 +21,7 @@ find_package(Boost 1.74 REQUIRED COMPONENTS program_options filesystem)
 find_package(nlohmann_json 3.2 REQUIRED)
 find_package(Ceres REQUIRED)
 find_package(TBB REQUIRED)
+find_package(assimp REQUIRED)
 find_package(Threads REQUIRED)
 
 # Flags that every target of the project shares (warnings, ABI-relevant definitions).

@@ -7,11 +7,13 @@ endif()
 
 add_library(mocap_framework SHARED
   src/body_model.cc
+  src/bvh.cc
   src/camera.cc
   src/config.cc
   src/decomposition.cc
   src/edge_prior.cc
   src/experiment.cc
+  src/ik.cc
   src/interfaces.cc
   src/io.cc
   src/mesh.cc
@@ -22,11 +24,12 @@ add_library(mocap_framework SHARED
   src/render.cc
   src/sequence.cc
   src/skeleton.cc
+  src/skinned_mesh.cc
   src/synth.cc)
 target_include_directories(mocap_framework PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mocap_framework
   PUBLIC Eigen3::Eigen ${OpenCV_LIBS} nlohmann_json::nlohmann_json TBB::tbb
-  PRIVATE mocap_flags Boost::filesystem ${CMAKE_DL_LIBS} Threads::Threads)
+  PRIVATE mocap_flags Boost::filesystem Ceres::ceres assimp::assimp ${CMAKE_DL_LIBS} Threads::Threads)
 target_include_directories(mocap_framework PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_compile_definitions(mocap_framework PRIVATE MOCAP_GIT_COMMIT="${MOCAP_GIT_COMMIT}")
 # The framework's symbols are the plugins' API: default visibility here only.
@@ -38,9 +41,12 @@ set_target_properties(mocap PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_D
 
 if(MOCAP_BUILD_TESTS)
   mocap_add_test(framework_tests SOURCES
+    src/bvh_test.cc
     src/camera_test.cc
     src/config_test.cc
     src/edge_prior_test.cc
+    src/experiment_test.cc
+    src/ik_test.cc
     src/metric_test.cc
     src/observation_test.cc
     src/particles_test.cc

@@ -71,7 +71,9 @@ struct Fixture {
     for (int s = 0; s < seeds; ++s) {
       SearchContext ctx(*model, lik, 100 + s);
       const State x = search->Run(start, ctx);
-      if (type != "partitioned") EXPECT_EQ(ctx.evaluations(), layers * particles);
+      if (type != "partitioned") {
+        EXPECT_EQ(ctx.evaluations(), layers * particles);
+      }
       sum += lik.Cost(x);
     }
     return sum / seeds;

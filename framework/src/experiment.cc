@@ -378,6 +378,20 @@ void WriteOverlay(const std::string& path, const SequenceReader& seq, int frame,
   });
 }
 
+// A sequence made from motion capture carries the subject's measurements (limb lengths fitted
+// once per sequence, as HumanEva gives subject measurements): they become the body model's
+// dimensions unless the manifest sets them itself.
+Json SubjectModelOptions(const Json& options, const SequenceReader& seq) {
+  Json out = options;
+  const Json& extra = seq.header().extra;
+  if (extra.is_object() && extra.contains("subject_dimensions")) {
+    for (auto it = extra["subject_dimensions"].begin(); it != extra["subject_dimensions"].end(); ++it) {
+      if (!out.contains(it.key())) out[it.key()] = it.value();
+    }
+  }
+  return out;
+}
+
 Json StateToJson(const State& x) {
   Json a = Json::array();
   for (int i = 0; i < x.size(); ++i) a.push_back(x[i]);
@@ -389,8 +403,9 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   const Json& m = run.manifest;
   const std::string seq_dir = EnsureDataset(m, registry, options.quiet);
   SequenceReader seq(seq_dir);
-  auto model = registry.CreateModel(ManifestType(m, "model"),
-                                    ConfigNode(OptionsOf(m["model"]), "/model/options"), "/model/type");
+  const Json model_options = SubjectModelOptions(OptionsOf(m["model"]), seq);
+  auto model = registry.CreateModel(ManifestType(m, "model"), ConfigNode(model_options, "/model/options"),
+                                    "/model/type");
   auto likelihood = registry.CreateLikelihood(
       ManifestType(m, "likelihood"), ConfigNode(OptionsOf(m["likelihood"]), "/likelihood/options"),
       "/likelihood/type");

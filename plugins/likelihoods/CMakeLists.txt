@@ -1,1 +1,2 @@
 add_subdirectory(ocm)
+add_subdirectory(silhouette)

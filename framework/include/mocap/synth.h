@@ -37,6 +37,16 @@ struct SynthOptions {
   bool shadows = true;  // soft shadow of the body on the floor
   // The generating model, stored as the sequence header's "model" (read from key "model").
   nlohmann::json model_config = {{"type", "cone_body"}, {"options", nlohmann::json::object()}};
+  // Real motion capture instead of a procedural motion (key "mocap"; null: procedural):
+  //   {"file": "clip.bvh", "unit_mm": 56.444, "first_frame": 0, "ankles": true,
+  //    "joint_map": {"<mesh bone>": "<clip joint>"}, "endpoint_map": {"<endpoint>": "<joint>"}}
+  // The clip is resampled to `fps`, drives every bone of the rendered skinned mesh, and gives the
+  // ground-truth endpoints; the ground-truth states are fitted to them by inverse kinematics
+  // (ik.h) with limb lengths fitted once per sequence (stored as extra.subject_dimensions).
+  nlohmann::json mocap;
+  // The rendered surface for mocap sequences (key "mesh"): {"file": "mesh.obj", "unit_mm": 1000}
+  // (skinned_mesh.h formats); null or no file: a generated skinned body.
+  nlohmann::json mesh;
 };
 
 // Reads the keys of SynthOptions (same names; "model" for model_config, which must be an object

@@ -1,0 +1,60 @@
+// Skinned surface meshes: loading (MakeHuman-style OBJ + skeleton.txt + weights.txt, or any
+// skinned format assimp reads, e.g. COLLADA), a generated fallback, and linear blend skinning.
+// Everything is converted on load to the framework's world convention: mm, z up, the subject
+// facing +y with its right side at +x (skeleton.h).
+#pragma once
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "mocap/skeleton.h"
+#include "mocap/types.h"
+
+namespace mocap {
+
+struct SkinBone {
+  std::string name;   // e.g. "LeftForeArm" (CMU names for the MakeHuman rig)
+  int parent = -1;    // index into bones, parents first
+  Eigen::Vector3d head, tail;  // rest pose, mm, world convention
+};
+
+struct SkinnedMesh {
+  Mesh mesh;  // rest pose; vertex_link holds the index of the dominant bone (not a link yet)
+  std::vector<SkinBone> bones;
+  // Per vertex: (bone index, weight), weights summing to 1.
+  std::vector<std::vector<std::pair<int, float>>> weights;
+
+  int BoneIndex(const std::string& name) const;  // -1 if absent
+};
+
+// Loads `path`: a .obj with skeleton.txt and weights.txt beside it (the layout of
+// shared/data/makehuman-male), or any file assimp loads with bones (.dae, .fbx, ...). `unit_mm`
+// scales file units (MakeHuman: metres -> 1000). Files are y-up, facing +z, left side at +x (the
+// MakeHuman/COLLADA convention) and converted to the world convention: (x, y, z)_file ->
+// unit_mm * (-x, z, y)_world, a proper rotation. Triangles are flipped if needed so that face
+// normals point outward; weights are normalised. The OBJ path keeps the file's vertex and bone
+// order; the assimp path joins identical vertices (so its order is assimp's) and lists bones in
+// depth-first scene order, heads from the inverse offset matrices (tails: see the .cc).
+// Errors name the file (and line, for the text formats).
+SkinnedMesh LoadSkinnedMesh(const std::string& path, double unit_mm = 1000.0);
+
+// A smooth closed surface swept around the bones of `skeleton` at its default pose, with
+// smooth skinning weights across each joint; one bone per link (same index, named after it).
+// Needs no data files (the default when ../shared is absent).
+SkinnedMesh GenerateSkinnedMesh(const SkeletonBodyModel& skeleton, int segments = 16);
+
+// Vertex-clustering decimation to about `target_triangles` (grid cell size found by bisection),
+// keeping weights (averaged over merged vertices), outward winding, and rebuilding edges.
+// Returns the mesh unchanged when it has no more than `target_triangles` (or target <= 0).
+SkinnedMesh Decimate(const SkinnedMesh& mesh, int target_triangles);
+
+// Linear blend skinning: v' = sum_b w_b M_b v, with M_b the transform from the rest pose to
+// the posed bone b (world frame, mm), one per bone. Writes positions into `posed`; when its
+// vertex or triangle count differs, `posed` is first set to mesh.mesh (topology, edges and
+// vertex_link), otherwise its topology and vertex_link are kept (callers relabel vertices).
+// Identity transforms reproduce the rest vertices exactly. Thread-safe for distinct `posed`.
+void SkinVertices(const SkinnedMesh& mesh, const std::vector<Eigen::Isometry3d>& bone_from_rest,
+                  Mesh* posed);
+
+}  // namespace mocap

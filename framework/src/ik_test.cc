@@ -1,0 +1,216 @@
+#include "mocap/ik.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <random>
+
+#include "mocap/bvh.h"
+
+namespace mocap {
+namespace {
+
+// The skeleton without a surface: inverse kinematics needs only the endpoints.
+class BareSkeleton : public SkeletonBodyModel {
+ public:
+  using SkeletonBodyModel::SkeletonBodyModel;
+  const Mesh& RestMesh() const override { return mesh_; }
+  void PoseMesh(const State&, Mesh* posed) const override { *posed = mesh_; }
+
+ private:
+  Mesh mesh_;
+};
+
+// A random pose well inside the limits, with elbows and knees bent enough that the upper limbs'
+// twist is observable (a straight limb leaves it free, and no fit could recover it).
+State RandomPose(const BodyModel& model, std::mt19937* rng) {
+  State x = State::Zero(model.StateSize());
+  for (int i = 0; i < x.size(); ++i) {
+    double lo = model.lower_limits()[i], hi = model.upper_limits()[i];
+    if (model.dof_kinds()[i] == DofKind::kTranslation) {
+      lo = -1000, hi = 1000;
+    } else {
+      lo = std::max(lo, -1.2), hi = std::min(hi, 1.2);
+      const double margin = 0.1 * (hi - lo);
+      lo += margin, hi -= margin;
+    }
+    if (model.dof_kinds()[i] == DofKind::kHinge) lo = std::max(lo, 0.4);
+    x[i] = std::uniform_real_distribution<double>(lo, hi)(*rng);
+  }
+  x[2] += 1000;  // standing height
+  return x;
+}
+
+double Rms(const Endpoints& a, const Endpoints& b) {
+  return std::sqrt((a - b).colwise().squaredNorm().mean());
+}
+
+TEST(Ik, FitStateRecoversARandomPoseFromAPerturbedStart) {
+  std::mt19937 rng(7);
+  for (bool ankles : {false, true}) {
+    BodyDimensions d;
+    d.ankles = ankles;
+    BareSkeleton model(d);
+    for (int trial = 0; trial < 5; ++trial) {
+      const State truth = RandomPose(model, &rng);
+      const Endpoints target = model.ComputeEndpoints(truth);
+      State start = truth;
+      std::normal_distribution<double> angle(0, 0.15), shift(0, 50);
+      for (int i = 0; i < start.size(); ++i) {
+        start[i] += model.dof_kinds()[i] == DofKind::kTranslation ? shift(rng) : angle(rng);
+      }
+      model.ReflectIntoLimits(&start);
+      ASSERT_GT(Rms(model.ComputeEndpoints(start), target), 20);
+      const IkResult r = FitState(model, target, start);
+      EXPECT_LT(r.rms_mm, 1.0) << "ankles " << ankles << " trial " << trial;
+      EXPECT_LT(r.max_mm, 2.0);
+      EXPECT_NEAR(r.rms_mm, Rms(model.ComputeEndpoints(r.state), target), 1e-9);
+      for (int i = 0; i < r.state.size(); ++i) {
+        EXPECT_GE(r.state[i], model.lower_limits()[i]);
+        EXPECT_LE(r.state[i], model.upper_limits()[i]);
+      }
+    }
+  }
+}
+
+TEST(Ik, FitStateKeepsJointLimitsAndSkipsMissingEndpoints) {
+  BodyDimensions d;
+  BareSkeleton model(d);
+  const State truth = model.DefaultPose();
+  Endpoints target = model.ComputeEndpoints(truth);
+  // A hyperextended right knee: the ankle 30 degrees in front of a vertical thigh needs a
+  // negative knee angle or a hip twist of 180 degrees, both outside the limits.
+  const Eigen::Vector3d knee = target.col(kRightLowerLegProximal);
+  target.col(kRightLowerLegDistal) =
+      knee + d.lower_leg_length * Eigen::Vector3d(0, std::sin(M_PI / 6), -std::cos(M_PI / 6));
+  target.col(kHeadDistal).setConstant(std::nan(""));  // missing: no residual
+  const IkResult r = FitState(model, target, truth);
+  const int hinge = model.links()[kRightLowerLeg].dof_offset;
+  const int hip = model.links()[kRightUpperLeg].dof_offset;
+  EXPECT_GE(r.state[hinge], 0.0);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_GE(r.state[hip + k], model.lower_limits()[hip + k]);
+    EXPECT_LE(r.state[hip + k], model.upper_limits()[hip + k]);
+  }
+  EXPECT_TRUE(std::isfinite(r.rms_mm));
+  EXPECT_GT(r.max_mm, 50);  // the unreachable ankle
+}
+
+TEST(Ik, FitDimensionsRecoversKnownDimensions) {
+  BodyDimensions truth;
+  truth.torso_length = 480;
+  truth.head_length = 230;
+  truth.shoulder_half_width = 170;
+  truth.shoulder_height = 440;
+  truth.hip_half_width = 85;
+  truth.hip_drop = 70;
+  truth.upper_arm_length = 300;
+  truth.lower_arm_length = 250;
+  truth.upper_leg_length = 450;
+  truth.lower_leg_length = 410;
+  BareSkeleton model(truth);
+  std::mt19937 rng(3);
+  std::vector<Endpoints> frames;
+  for (int k = 0; k < 15; ++k) frames.push_back(model.ComputeEndpoints(RandomPose(model, &rng)));
+  frames[4].col(kHeadDistal).setConstant(std::nan(""));  // a missing marker is skipped
+  BodyDimensions base;
+  base.foot_length = 123;
+  base.ankles = true;
+  const BodyDimensions d = FitDimensions(frames, base);
+  EXPECT_NEAR(d.torso_length, truth.torso_length, 1e-6);
+  EXPECT_NEAR(d.head_length, truth.head_length, 1e-6);
+  EXPECT_NEAR(d.shoulder_half_width, truth.shoulder_half_width, 1e-6);
+  EXPECT_NEAR(d.shoulder_height, truth.shoulder_height, 1e-6);
+  EXPECT_NEAR(d.hip_half_width, truth.hip_half_width, 1e-6);
+  EXPECT_NEAR(d.hip_drop, truth.hip_drop, 1e-6);
+  EXPECT_NEAR(d.upper_arm_length, truth.upper_arm_length, 1e-6);
+  EXPECT_NEAR(d.lower_arm_length, truth.lower_arm_length, 1e-6);
+  EXPECT_NEAR(d.upper_leg_length, truth.upper_leg_length, 1e-6);
+  EXPECT_NEAR(d.lower_leg_length, truth.lower_leg_length, 1e-6);
+  EXPECT_EQ(d.foot_length, 123);
+  EXPECT_TRUE(d.ankles);
+}
+
+TEST(Ik, FitSequenceFollowsASyntheticMotionFromARoughGuess) {
+  BareSkeleton model{BodyDimensions()};
+  std::mt19937 rng(11);
+  const State a = RandomPose(model, &rng);
+  State b = RandomPose(model, &rng);
+  b.head<3>() = a.head<3>() + Eigen::Vector3d(300, -200, 0);
+  b[3] = a[3] + 0.5;  // keep the yaw change moderate
+  std::vector<Endpoints> frames;
+  for (int k = 0; k < 12; ++k) {
+    const double t = k / 11.0;
+    frames.push_back(model.ComputeEndpoints((1 - t) * a + t * b));
+  }
+  // The neutral pose at the origin facing +y: far from the first frame's position and yaw.
+  const std::vector<IkResult> results = FitSequence(model, frames, model.DefaultPose());
+  ASSERT_EQ(results.size(), frames.size());
+  for (size_t k = 0; k < results.size(); ++k) EXPECT_LT(results[k].rms_mm, 1.0) << "frame " << k;
+}
+
+std::string SharedFile(const std::string& relative) {
+  std::vector<std::string> roots;
+  if (const char* env = std::getenv("MOCAP_SHARED_DATA")) roots.push_back(env);
+  const std::string here = __FILE__;  // <root>/framework/src/ik_test.cc
+  const size_t cut = here.rfind("/framework/src/");
+  if (cut != std::string::npos) roots.push_back(here.substr(0, cut) + "/../shared/data");
+  roots.push_back("../shared/data");
+  roots.push_back("../../shared/data");
+  for (const std::string& root : roots) {
+    const std::string path = root + "/" + relative;
+    if (std::ifstream(path).good()) return path;
+  }
+  return "";
+}
+
+// The real CMU walk (120 Hz) resampled to HumanEva's 60 Hz: one second from frame 1 (frame 0 is
+// the conversion's reference pose). The model cannot follow the clip's joints to a few mm: its
+// torso is one rigid body with the pelvis on the pelvis-neck axis above the middle of the hip
+// line, while the clip has a three-joint spine (the shoulders tilt against the hips) and its root
+// "Hips" 76 mm behind the hip joints. Measured (60 frames): rms 14.6 mm over all endpoints and
+// frames, worst frame 15.3 mm, largest endpoint error 49 mm; per endpoint the rms is 44 mm at
+// the pelvis, 15 at the neck, 10-22 at the shoulders and hips, 1-14 at the other limb endpoints,
+// 2.5 at the top of the head. The bounds below leave a margin over those numbers.
+TEST(Ik, FitsTheCmuWalk) {
+  const std::string path = SharedFile("cmu-walk/12_03_walk.bvh");
+  if (path.empty()) {
+    GTEST_SKIP() << "../shared/data/cmu-walk/12_03_walk.bvh not found (set MOCAP_SHARED_DATA)";
+  }
+  const BvhClip clip = ReadBvh(path);
+  const BvhFrameConvention convention(kCmuUnitMm);
+  const EndpointJointMap map = DefaultEndpointMap(clip);
+  std::vector<Endpoints> frames;
+  for (double f : ResampleFrames(clip, 1, 60, 60)) {
+    frames.push_back(BvhEndpoints(clip, f, convention, map));
+  }
+  const BodyDimensions d = FitDimensions(frames, BodyDimensions());
+  BareSkeleton model(d);
+  const std::vector<IkResult> results = FitSequence(model, frames, model.DefaultPose());
+  double sum = 0, worst_rms = 0, worst = 0;
+  for (const IkResult& r : results) {
+    sum += r.rms_mm * r.rms_mm;
+    worst_rms = std::max(worst_rms, r.rms_mm);
+    worst = std::max(worst, r.max_mm);
+  }
+  const double rms = std::sqrt(sum / results.size());
+  std::printf(
+      "CMU 12_03 walk, 60 frames at 60 Hz: torso %.0f head %.0f shoulders %.0f/%.0f "
+      "hips %.0f/%.0f arms %.0f/%.0f legs %.0f/%.0f mm\n",
+      d.torso_length, d.head_length, d.shoulder_half_width, d.shoulder_height, d.hip_half_width,
+      d.hip_drop, d.upper_arm_length, d.lower_arm_length, d.upper_leg_length, d.lower_leg_length);
+  std::printf("IK residual: rms %.2f mm (worst frame %.2f), max %.2f mm\n", rms, worst_rms, worst);
+  EXPECT_LT(rms, 18.0);
+  EXPECT_LT(worst_rms, 20.0);
+  EXPECT_LT(worst, 65.0);
+  // The fitted dimensions are the clip's: e.g. CMU's short forearm (LeftHand offset 150 mm).
+  EXPECT_NEAR(d.lower_arm_length, 155, 5);
+  EXPECT_NEAR(d.head_length, 308, 5);
+}
+
+}  // namespace
+}  // namespace mocap

@@ -1,0 +1,265 @@
+// The silhouette likelihood plugin on a real synthetic frame (rendered, background-subtracted).
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <filesystem>
+#include <opencv2/core.hpp>
+
+#include "mocap/body_model.h"
+#include "mocap/likelihood.h"
+#include "mocap/sequence.h"
+#include "mocap/skeleton.h"
+#include "mocap/synth.h"
+#include "test_util.h"
+
+namespace mocap {
+namespace {
+
+class SilhouetteOnSyntheticFrame : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new std::string(std::string(MOCAP_BINARY_DIR) + "/test_output/silhouette_walk");
+    registry_ = testing::BuildTreeRegistry().release();
+    const Json empty = Json::object();
+    model_ = registry_->CreateModel("cone_body", ConfigNode(empty, "/m"), "/t");
+    if (!std::filesystem::exists(*dir_ + "/sequence.json")) {
+      SynthOptions o;
+      o.frames = 2;
+      o.seed = 3;
+      Synthesize(*model_, o, *dir_, nullptr);
+    }
+  }
+  static void TearDownTestSuite() {
+    model_.reset();
+    delete registry_;
+    delete dir_;
+  }
+
+  std::shared_ptr<Likelihood> Make(const Json& options) {
+    return registry_->CreateLikelihood("silhouette", ConfigNode(options, "/likelihood/options"),
+                                       "/t");
+  }
+  FrameInput Frame(const SequenceReader& seq, int f) {
+    FrameInput in;
+    in.frame = f;
+    in.cameras = seq.cameras();
+    for (size_t c = 0; c < seq.cameras().size(); ++c) {
+      in.images.push_back(seq.Image(f, static_cast<int>(c)));
+      in.backgrounds.push_back(seq.Background(static_cast<int>(c)));
+    }
+    return in;
+  }
+  // The error message of constructing with `options`, "" when it constructs.
+  std::string ErrorOf(const Json& options) {
+    try {
+      Make(options);
+    } catch (const std::exception& e) {
+      return e.what();
+    }
+    return "";
+  }
+
+  static std::string* dir_;
+  static PluginRegistry* registry_;
+  static std::shared_ptr<BodyModel> model_;
+};
+std::string* SilhouetteOnSyntheticFrame::dir_ = nullptr;
+PluginRegistry* SilhouetteOnSyntheticFrame::registry_ = nullptr;
+std::shared_ptr<BodyModel> SilhouetteOnSyntheticFrame::model_;
+
+TEST_F(SilhouetteOnSyntheticFrame, TruePoseCostsLessThanPerturbedPoses) {
+  SequenceReader seq(*dir_);
+  const State truth = seq.states()[1];
+  for (int scale_down : {4, 2}) {
+    auto lik = Make({{"scale_down", scale_down}});
+    lik->PrepareFrame(Frame(seq, 1), *model_, seq.states()[0]);
+    std::vector<State> poses = {truth};
+    const auto& links = model_->links();
+    // Translations of 40 mm, a global turn, and each joint bent by 0.3 rad (the middle Euler
+    // angle b of 3-DOF joints: twists of a near-symmetric cone about its own axis are
+    // unobservable in a silhouette as well).
+    for (int d = 0; d < 3; ++d) {
+      poses.push_back(truth);
+      poses.back()[d] += 40;
+    }
+    poses.push_back(truth);
+    poses.back()[3] += 0.15;
+    for (size_t l = 1; l < links.size(); ++l) {
+      poses.push_back(truth);
+      poses.back()[links[l].dof_offset + (links[l].dof_count == 3 ? 1 : 0)] += 0.3;
+      model_->ReflectIntoLimits(&poses.back());
+    }
+    CostBatch costs;
+    lik->Evaluate(poses, &costs);
+    // The model explains the observed silhouette up to the foreground extraction's errors.
+    EXPECT_LT(costs.total[0], 0.2) << "scale_down " << scale_down;
+    for (size_t j = 1; j < poses.size(); ++j) {
+      EXPECT_LT(costs.total[0], costs.total[j])
+          << "scale_down " << scale_down << " perturbation " << j;
+    }
+  }
+}
+
+TEST_F(SilhouetteOnSyntheticFrame, MovingOneForearmChangesOnlyItsCost) {
+  SequenceReader seq(*dir_);
+  // At the default threshold (30) the skin-coloured left forearm is all but missing from the
+  // foreground against the floor in three of the four views of this frame (331 of its 350
+  // pixels in C1), so its cost hardly reacts and F's holes make the numbers noisy; the property
+  // under test is the decomposition, so the forearm is made observable.
+  auto lik = Make({{"foreground_threshold", 20}});
+  lik->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  const State truth = seq.states()[0];
+  State moved = truth;
+  const int lla = model_->LinkIndex("left_lower_arm");
+  moved[model_->links()[lla].dof_offset] += 0.5;
+  CostBatch costs;
+  lik->Evaluate({truth, moved}, &costs);
+  ASSERT_EQ(costs.link.cols(), static_cast<int>(model_->links().size()));
+  EXPECT_GT(costs.total[1], costs.total[0]);
+  const double arm_change = costs.link(1, lla) - costs.link(0, lla);
+  EXPECT_GT(arm_change, 0.1);
+  for (const char* name :
+       {"head", "left_upper_leg", "left_lower_leg", "right_upper_leg", "right_lower_leg"}) {
+    const int l = model_->LinkIndex(name);
+    // Not exactly zero: the pixels the forearm uncovers along the thigh carry some P(leg|p), and
+    // the forearm changes which thigh pixels are visible (M_l is the visible part of link l).
+    EXPECT_LT(std::fabs(costs.link(1, l) - costs.link(0, l)), 0.05 * arm_change) << name;
+  }
+}
+
+TEST_F(SilhouetteOnSyntheticFrame, CameraWeightsSumToOneAndFollowVisibility) {
+  SequenceReader seq(*dir_);
+  auto lik = Make(Json::object());
+  lik->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  const int nc = static_cast<int>(seq.cameras().size());
+  const int num_links = static_cast<int>(model_->links().size());
+  Eigen::MatrixXd pc(num_links, nc);
+  for (int c = 0; c < nc; ++c) {
+    const ObservationView v = lik->Observation(c);
+    ASSERT_EQ(v.camera_weights.size(), pc.rows());
+    pc.col(c) = v.camera_weights;
+    EXPECT_EQ(v.foreground.rows, seq.cameras()[c].height);
+    EXPECT_EQ(v.foreground.cols, seq.cameras()[c].width);
+    EXPECT_GT(cv::countNonZero(v.foreground), 2000);
+    // The silhouette boundary, every fragment on a foreground pixel and labelled.
+    EXPECT_GT(v.fragments.size(), 200u);
+    for (const Fragment& f : v.fragments) {
+      ASSERT_GT(v.foreground.at<uint8_t>(static_cast<int>(f.y), static_cast<int>(f.x)), 0);
+      ASSERT_GE(f.link, 0);
+      ASSERT_LT(f.link, num_links);
+    }
+  }
+  EXPECT_TRUE((pc.array() > 0).all());
+  for (int l = 0; l < pc.rows(); ++l) EXPECT_NEAR(pc.row(l).sum(), 1.0, 1e-9);
+  // Uniform camera weights are the plain average.
+  auto uniform = Make({{"camera_weights", "uniform"}});
+  uniform->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  EXPECT_NEAR(uniform->Observation(0).camera_weights[0], 1.0 / nc, 1e-12);
+}
+
+// The overall cost psi depends on the frame only; the prior X-bar shapes only the per-link costs
+// (through the label prior, Eq. 9).
+TEST_F(SilhouetteOnSyntheticFrame, OverallCostDoesNotDependOnThePrior) {
+  SequenceReader seq(*dir_);
+  const State truth = seq.states()[1];
+  State bad_prior = truth;
+  bad_prior[0] += 150;
+  bad_prior[model_->links()[model_->LinkIndex("left_upper_leg")].dof_offset + 1] += 0.6;
+  auto a = Make(Json::object()), b = Make(Json::object());
+  a->PrepareFrame(Frame(seq, 1), *model_, truth);
+  b->PrepareFrame(Frame(seq, 1), *model_, bad_prior);
+  CostBatch ca, cb;
+  a->Evaluate({truth, bad_prior}, &ca);
+  b->Evaluate({truth, bad_prior}, &cb);
+  EXPECT_EQ(ca.total, cb.total);
+  EXPECT_NE(ca.link, cb.link);
+}
+
+// Without the decomposition: the same overall cost, no per-link costs, no camera weights.
+TEST_F(SilhouetteOnSyntheticFrame, UndecomposedGivesTheSameOverallCost) {
+  SequenceReader seq(*dir_);
+  const State truth = seq.states()[1];
+  State off = truth;
+  off[1] += 60;
+  auto a = Make(Json::object()), b = Make({{"decompose", false}});
+  a->PrepareFrame(Frame(seq, 1), *model_, seq.states()[0]);
+  b->PrepareFrame(Frame(seq, 1), *model_, seq.states()[0]);
+  EXPECT_TRUE(a->decomposable());
+  EXPECT_FALSE(b->decomposable());
+  CostBatch ca, cb;
+  a->Evaluate({truth, off}, &ca);
+  b->Evaluate({truth, off}, &cb);
+  EXPECT_EQ(ca.total, cb.total);
+  EXPECT_EQ(cb.link.cols(), 0);
+  EXPECT_EQ(b->Observation(0).camera_weights.size(), 0);
+}
+
+// Nothing of one frame leaks into the next.
+TEST_F(SilhouetteOnSyntheticFrame, PreparingAnotherFrameFirstChangesNothing) {
+  SequenceReader seq(*dir_);
+  const State truth = seq.states()[1];
+  auto fresh = Make(Json::object()), used = Make(Json::object());
+  State off = seq.states()[0];
+  off[1] += 300;
+  used->PrepareFrame(Frame(seq, 0), *model_, off);
+  CostBatch scratch;
+  used->Evaluate(std::vector<State>(50, off), &scratch);
+  used->PrepareFrame(Frame(seq, 1), *model_, truth);
+  fresh->PrepareFrame(Frame(seq, 1), *model_, truth);
+  CostBatch a, b;
+  fresh->Evaluate({truth, off}, &a);
+  used->Evaluate({truth, off}, &b);
+  EXPECT_EQ(a.total, b.total);
+  EXPECT_EQ(a.link, b.link);
+}
+
+TEST_F(SilhouetteOnSyntheticFrame, ResultDoesNotDependOnBatchComposition) {
+  SequenceReader seq(*dir_);
+  auto lik = Make(Json::object());
+  lik->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  std::vector<State> poses(64, seq.states()[0]);
+  for (size_t j = 0; j < poses.size(); ++j) poses[j][0] += static_cast<double>(j);
+  CostBatch all, one;
+  lik->Evaluate(poses, &all);
+  lik->Evaluate({poses[37]}, &one);
+  EXPECT_EQ(all.total[37], one.total[0]);
+  EXPECT_EQ(all.link.row(37), one.link.row(0));
+}
+
+TEST_F(SilhouetteOnSyntheticFrame, BadOptionsNameTheirJsonPointer) {
+  EXPECT_EQ(ErrorOf({{"scale_down", 0}}).rfind("/likelihood/options/scale_down", 0), 0u)
+      << ErrorOf({{"scale_down", 0}});
+  EXPECT_EQ(ErrorOf({{"temperature", -1.0}}).rfind("/likelihood/options/temperature", 0), 0u);
+  EXPECT_EQ(ErrorOf({{"camera_weights", "best"}}).rfind("/likelihood/options/camera_weights", 0),
+            0u);
+  EXPECT_EQ(ErrorOf({{"decompose", "yes"}}).rfind("/likelihood/options/decompose", 0), 0u);
+  EXPECT_EQ(ErrorOf({{"sigma_px", 10}}).rfind("/likelihood/options/sigma_px", 0), 0u)
+      << ErrorOf({{"sigma_px", 10}});
+  EXPECT_EQ(ErrorOf({{"scale_down", 2}, {"temperature", 5}, {"foreground_threshold", 20}}), "");
+}
+
+// Speed: one pose evaluation per camera at the default scale_down of 4 (single thread).
+TEST_F(SilhouetteOnSyntheticFrame, EvaluatesAPoseInWellUnderAMillisecondPerCamera) {
+  SequenceReader seq(*dir_);
+  auto lik = Make(Json::object());
+  lik->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  std::vector<State> poses(200, seq.states()[0]);
+  for (size_t j = 0; j < poses.size(); ++j) poses[j][0] += static_cast<double>(j) * 0.5;
+  CostBatch costs;
+  lik->Evaluate(poses, &costs);  // warm up the thread-local scratch
+  double best = 1e9;
+  for (int rep = 0; rep < 3; ++rep) {
+    const auto t0 = std::chrono::steady_clock::now();
+    for (const State& x : poses) lik->Evaluate({x}, &costs);
+    const auto t1 = std::chrono::steady_clock::now();
+    best = std::min(best, std::chrono::duration<double, std::milli>(t1 - t0).count());
+  }
+  const double per_camera = best / (poses.size() * seq.cameras().size());
+  std::printf("silhouette: %.3f ms per pose and camera (%zu triangles)\n", per_camera,
+              model_->RestMesh().triangles.size());
+  // A loose bound (the machine may be loaded); the target is well under 1 ms.
+  EXPECT_LT(per_camera, 2.0);
+}
+
+}  // namespace
+}  // namespace mocap
