@@ -53,6 +53,7 @@ if(MOCAP_BUILD_TESTS)
     src/render_test.cc
     src/sequence_test.cc
     src/skeleton_test.cc
+    src/skinned_mesh_test.cc
     src/synth_test.cc
     ${CMAKE_SOURCE_DIR}/plugins/models/cone_body/cone_body.cc  # a concrete body for synth_test
     LIBS Ceres::ceres)

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 
 #include "mocap/config.h"
 #include "mocap/io.h"
@@ -112,8 +113,16 @@ TEST_F(EndToEnd, CheckPassesOnEveryExperimentAndFailsWithThePath) {
   int n = 0;
   for (const auto& e : fs::directory_iterator(std::string(MOCAP_SOURCE_DIR) + "/experiments")) {
     if (e.path().extension() != ".json") continue;
+    // Manifests over the shared test data (never part of the project) need it to be there.
+    if (ReadFile(e.path().string()).find("../shared/data") != std::string::npos &&
+        !fs::exists(std::string(MOCAP_SOURCE_DIR) + "/../shared/data")) {
+      std::cout << "skipping " << e.path() << ": ../shared/data is absent\n";
+      continue;
+    }
     ++n;
-    EXPECT_EQ(testing::Shell(kMocap + " check " + e.path().string() + kPlugins, dir + "/log"), 0)
+    // From the repository root, as the README runs them (relative paths are relative to it).
+    EXPECT_EQ(testing::Shell("cd " + std::string(MOCAP_SOURCE_DIR) + " && " + kMocap + " check " +
+                                 e.path().string() + kPlugins, dir + "/log"), 0)
         << e.path() << ": " << ReadFile(dir + "/log");
   }
   EXPECT_GT(n, 0);

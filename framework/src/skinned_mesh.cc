@@ -1,7 +1,11 @@
 #include "mocap/skinned_mesh.h"
 
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
+
 #include <algorithm>
 #include <array>
+#include <assimp/Importer.hpp>
 #include <cctype>
 #include <cmath>
 #include <cstdint>
@@ -13,10 +17,6 @@
 #include <stdexcept>
 #include <unordered_map>
 #include <vector>
-
-#include <assimp/Importer.hpp>
-#include <assimp/postprocess.h>
-#include <assimp/scene.h>
 
 namespace mocap {
 namespace {
@@ -188,8 +188,8 @@ void ReadObj(const std::string& path, double unit_mm, Mesh* mesh) {
   const int n = static_cast<int>(mesh->vertices.size());
   for (size_t i = 0; i < face_lines.size(); ++i) {
     const int first = face_lines[i][0];
-    const int last = i + 1 < face_lines.size() ? face_lines[i + 1][0]
-                                               : static_cast<int>(mesh->triangles.size());
+    const int last =
+        i + 1 < face_lines.size() ? face_lines[i + 1][0] : static_cast<int>(mesh->triangles.size());
     for (int t = first; t < last; ++t) {
       for (int k = 0; k < 3; ++k) {
         if (mesh->triangles[t][k] < 0 || mesh->triangles[t][k] >= n) {
@@ -259,7 +259,9 @@ void ReadWeightsTxt(const std::string& path, SkinnedMesh* skin) {
     for (int k = 0; k < count; ++k) {
       std::string bone;
       double weight;
-      if (!(s >> bone >> weight)) Fail(where, "expected " + std::to_string(count) + " (bone weight)");
+      if (!(s >> bone >> weight)) {
+        Fail(where, "expected " + std::to_string(count) + " (bone weight)");
+      }
       const int b = skin->BoneIndex(bone);
       if (b < 0) Fail(where, "unknown bone '" + bone + "'");
       skin->weights[vertex].emplace_back(b, static_cast<float>(weight));
@@ -418,7 +420,9 @@ SkinnedMesh LoadAssimpSkin(const std::string& path, double unit_mm) {
           break;
         }
       }
-      for (unsigned v = 0; v < mesh->mNumVertices; ++v) skin.weights[base + v].emplace_back(bi, 1.f);
+      for (unsigned v = 0; v < mesh->mNumVertices; ++v) {
+        skin.weights[base + v].emplace_back(bi, 1.f);
+      }
     }
   }
 
@@ -452,11 +456,15 @@ SkinnedMesh LoadAssimpSkin(const std::string& path, double unit_mm) {
     if (bone.parent >= 0) {
       const SkinBone& parent = skin.bones[bone.parent];
       parent_length = (parent.tail - parent.head).norm();
-      if ((bone.head - parent.head).norm() > kMinLengthMm) dir = (bone.head - parent.head).normalized();
+      if ((bone.head - parent.head).norm() > kMinLengthMm) {
+        dir = (bone.head - parent.head).normalized();
+      }
     }
     double extent = 0;
     for (size_t v = 0; v < dominant.size(); ++v) {
-      if (dominant[v] == b) extent = std::max(extent, (skin.mesh.vertices[v].cast<double>() - bone.head).dot(dir));
+      if (dominant[v] == b) {
+        extent = std::max(extent, (skin.mesh.vertices[v].cast<double>() - bone.head).dot(dir));
+      }
     }
     if (!(extent > kMinLengthMm)) extent = parent_length > 0 ? 0.5 * parent_length : 0.05 * unit_mm;
     bone.tail = bone.head + extent * dir;
@@ -484,13 +492,17 @@ Profile LinkProfile(int link, double length) {
       return {{{0, 125, 95}, {0.55, 127, 90}, {0.92, 150, 95}, {1, 82, 57}}, 55, 25};
     case kHead:  // the top cap ends exactly at the head's length (the top of the head)
       return {{{0, 45, 45}, {0.2, 75, 82}, {0.55, 88, 98}, {0.8, 80, 90}}, 15, 0.2 * length};
-    case kLeftUpperArm: case kRightUpperArm:
+    case kLeftUpperArm:
+    case kRightUpperArm:
       return {{{0, 50, 50}, {1, 38, 38}}, 40, 30};
-    case kLeftLowerArm: case kRightLowerArm:
+    case kLeftLowerArm:
+    case kRightLowerArm:
       return {{{0, 38, 38}, {1, 28, 28}}, 30, 25};
-    case kLeftUpperLeg: case kRightUpperLeg:
+    case kLeftUpperLeg:
+    case kRightUpperLeg:
       return {{{0, 75, 75}, {1, 52, 52}}, 60, 40};
-    case kLeftLowerLeg: case kRightLowerLeg:
+    case kLeftLowerLeg:
+    case kRightLowerLeg:
       return {{{0, 52, 52}, {0.3, 56, 56}, {1, 38, 38}}, 40, 30};
     default:  // feet: flatter than wide; the toe cap ends at the foot's length
       return {{{0, 40, 32}, {0.9, 32, 20}}, 25, 0.1 * length};
@@ -562,7 +574,7 @@ SkinnedMesh GenerateSkinnedMesh(const SkeletonBodyModel& skeleton, int segments)
   // Joint radius of each child link: where its tube meets the parent.
   std::vector<double> joint_radius(num_links, 0);
   for (int l = 0; l < num_links; ++l) {
-    const Ring& r = LinkProfile(l, skeleton.LinkLength(l)).rings.front();
+    const Ring r = LinkProfile(l, skeleton.LinkLength(l)).rings.front();  // a copy: temporary
     joint_radius[l] = std::max(r.rx, r.ry);
   }
 
@@ -583,7 +595,8 @@ SkinnedMesh GenerateSkinnedMesh(const SkeletonBodyModel& skeleton, int segments)
     const double s0 = first.t * len, s1 = last.t * len;
     for (int k = 0; k < kCapRings; ++k) {
       const double a = 0.5 * M_PI * k / kCapRings;  // 0 at the pole
-      sections.push_back({s0 - profile.cap0 * std::cos(a), first.rx * std::sin(a), first.ry * std::sin(a)});
+      sections.push_back(
+          {s0 - profile.cap0 * std::cos(a), first.rx * std::sin(a), first.ry * std::sin(a)});
     }
     const int spans = std::max(1, static_cast<int>(std::ceil((s1 - s0) / kRingSpacingMm)));
     for (int j = 0; j <= spans; ++j) {
@@ -593,7 +606,8 @@ SkinnedMesh GenerateSkinnedMesh(const SkeletonBodyModel& skeleton, int segments)
     }
     for (int k = kCapRings - 1; k >= 0; --k) {
       const double a = 0.5 * M_PI * k / kCapRings;
-      sections.push_back({s1 + profile.cap1 * std::cos(a), last.rx * std::sin(a), last.ry * std::sin(a)});
+      sections.push_back(
+          {s1 + profile.cap1 * std::cos(a), last.rx * std::sin(a), last.ry * std::sin(a)});
     }
     // Vertices: pole, rings, pole.
     const int base = static_cast<int>(mesh.vertices.size());
@@ -675,8 +689,7 @@ SkinnedMesh GenerateSkinnedMesh(const SkeletonBodyModel& skeleton, int segments)
 // nearest the target. Simple and robust rather than optimal: quadric-error edge collapse
 // would keep more detail at the same count.
 SkinnedMesh Decimate(const SkinnedMesh& in, int target_triangles) {
-  if (target_triangles <= 0 ||
-      static_cast<int>(in.mesh.triangles.size()) <= target_triangles) {
+  if (target_triangles <= 0 || static_cast<int>(in.mesh.triangles.size()) <= target_triangles) {
     return in;
   }
   const int n = static_cast<int>(in.mesh.vertices.size());

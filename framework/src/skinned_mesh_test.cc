@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <map>
 #include <random>
 
@@ -30,11 +31,11 @@ std::string MakeHumanDir() {
   return "";
 }
 
-#define REQUIRE_MAKEHUMAN(dir)                                                              \
-  const std::string dir = MakeHumanDir();                                                   \
-  if (dir.empty()) {                                                                        \
+#define REQUIRE_MAKEHUMAN(dir)                                                               \
+  const std::string dir = MakeHumanDir();                                                    \
+  if (dir.empty()) {                                                                         \
     GTEST_SKIP() << "../shared/data/makehuman-male not found (set MOCAP_SHARED_DATA to the " \
-                    "shared data folder to run this test)";                                 \
+                    "shared data folder to run this test)";                                  \
   }
 
 class BareSkeleton : public SkeletonBodyModel {
@@ -142,8 +143,11 @@ TEST(LoadSkinnedMesh, ObjCountsUnitsAndAxes) {
   }
   // The subject's right side is +x: "Left*" bones at -x, "Right*" at +x.
   for (const SkinBone& b : s.bones) {
-    if (b.name.rfind("Left", 0) == 0) EXPECT_LT(b.head.x(), -10) << b.name;
-    if (b.name.rfind("Right", 0) == 0) EXPECT_GT(b.head.x(), 10) << b.name;
+    if (b.name.rfind("Left", 0) == 0) {
+      EXPECT_LT(b.head.x(), -10) << b.name;
+    } else if (b.name.rfind("Right", 0) == 0) {
+      EXPECT_GT(b.head.x(), 10) << b.name;
+    }
   }
   // Outward winding: positive volume, most normals away from the centroid; nearly closed.
   EXPECT_GT(SignedVolume(s.mesh), 0.04e9);  // a body is ~0.07 m^3
@@ -180,7 +184,8 @@ TEST(LoadSkinnedMesh, ColladaAgreesWithObj) {
     ASSERT_GE(i, 0) << bone.name;
     EXPECT_LT((bone.head - obj.bones[i].head).norm(), 1e-3) << bone.name;
     const std::string parent = bone.parent < 0 ? "" : dae.bones[bone.parent].name;
-    const std::string obj_parent = obj.bones[i].parent < 0 ? "" : obj.bones[obj.bones[i].parent].name;
+    const std::string obj_parent =
+        obj.bones[i].parent < 0 ? "" : obj.bones[obj.bones[i].parent].name;
     EXPECT_EQ(parent, obj_parent) << bone.name;
   }
   // Every COLLADA vertex is an OBJ vertex with the same weights (the vertex order differs).
@@ -199,14 +204,17 @@ TEST(LoadSkinnedMesh, ColladaAgreesWithObj) {
     for (const auto& [bone, w] : dae.weights[v]) wd[dae.bones[bone].name] = w;
     for (const auto& [bone, w] : obj.weights[nearest]) wo[obj.bones[bone].name] = w;
     bool same = std::sqrt(best) < 1e-3f && wd.size() == wo.size();
-    for (const auto& [name, w] : wd) same = same && wo.count(name) && std::abs(wo[name] - w) < 1e-3f;
+    for (const auto& [name, w] : wd) {
+      same = same && wo.count(name) && std::abs(wo[name] - w) < 1e-3f;
+    }
     mismatched += !same;
   }
   EXPECT_EQ(mismatched, 0);
 }
 
 TEST(LoadSkinnedMesh, ErrorsNameTheFile) {
-  const fs::path dir = fs::temp_directory_path() / ("skinned_mesh_test_" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("skinned_mesh_test_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   auto write = [&](const std::string& name, const std::string& text) {
     std::ofstream(dir / name) << text;
@@ -232,7 +240,8 @@ TEST(LoadSkinnedMesh, ErrorsNameTheFile) {
   const std::string bad = write("bad.obj", "v 0 0 0\nv 1 0 0\nf 1 2 7\n");
   EXPECT_NE(message(bad).find("bad.obj:3"), std::string::npos) << message(bad);
   // A valid triangle: a quad fan in the file order, metres -> mm, y-up -> z-up.
-  const std::string quad = write("quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1 4/1\n");
+  const std::string quad =
+      write("quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1 4/1\n");
   write("weights.txt", "0 1 Root 1\n1 1 Root 1\n2 1 Root 1\n3 1 Root 0.5\n");
   const SkinnedMesh s = LoadSkinnedMesh(quad);
   EXPECT_EQ(s.mesh.triangles.size(), 2u);
@@ -282,14 +291,17 @@ TEST(SkinVertices, BlendsTheBoneTransforms) {
   SkinVertices(s, m, &posed);
   for (size_t v = 0; v < s.weights.size(); ++v) {
     Eigen::Vector3d expected = Eigen::Vector3d::Zero();
-    for (const auto& [bone, w] : s.weights[v]) expected += w * (m[bone] * s.mesh.vertices[v].cast<double>());
+    for (const auto& [bone, w] : s.weights[v]) {
+      expected += w * (m[bone] * s.mesh.vertices[v].cast<double>());
+    }
     ASSERT_LT((posed.vertices[v].cast<double>() - expected).norm(), 1e-2) << v;
   }
   // One rigid motion for all bones moves the mesh rigidly.
   std::vector<Eigen::Isometry3d> same(s.bones.size(), m[0]);
   SkinVertices(s, same, &posed);
   for (size_t v = 0; v < s.weights.size(); ++v) {
-    ASSERT_LT((posed.vertices[v].cast<double>() - m[0] * s.mesh.vertices[v].cast<double>()).norm(), 1e-2);
+    ASSERT_LT((posed.vertices[v].cast<double>() - m[0] * s.mesh.vertices[v].cast<double>()).norm(),
+              1e-2);
   }
   EXPECT_THROW(SkinVertices(s, std::vector<Eigen::Isometry3d>(2), &posed), std::invalid_argument);
 }
@@ -332,7 +344,9 @@ TEST(GenerateSkinnedMesh, ClosedOutwardTubesWithSmoothJointWeights) {
       for (size_t l = 1; l < frames.size(); ++l) {
         nearest_joint = std::min(nearest_joint, (p - frames[l].translation()).norm());
       }
-      if (nearest_joint > 180) EXPECT_EQ(s.weights[v].size(), 1u) << v;
+      if (nearest_joint > 180) {
+        EXPECT_EQ(s.weights[v].size(), 1u) << v;
+      }
       shared += s.weights[v].size() > 1;
       EXPECT_GE(s.weights[v][0].second, 0.5f - 1e-6f);
     }
@@ -355,7 +369,9 @@ TEST(GenerateSkinnedMesh, ClosedOutwardTubesWithSmoothJointWeights) {
   EXPECT_THROW(GenerateSkinnedMesh(BareSkeleton(d), 2), std::invalid_argument);
 }
 
-void ExpectGoodDecimation(const SkinnedMesh& in, int target) {
+// `volume_tolerance`: the relative volume change allowed (clustering cuts corners: a coarse
+// tube of 6 sides keeps 83% of a round one's cross-section).
+void ExpectGoodDecimation(const SkinnedMesh& in, int target, double volume_tolerance) {
   const SkinnedMesh out = Decimate(in, target);
   const int n = static_cast<int>(out.mesh.triangles.size());
   EXPECT_GE(n, target * 8 / 10);
@@ -368,7 +384,11 @@ void ExpectGoodDecimation(const SkinnedMesh& in, int target) {
   EXPECT_LE(BorderEdges(out.mesh), std::max(BorderEdges(in.mesh) / 2, edges / 50))
       << BorderEdges(out.mesh) << " of " << edges;
   EXPECT_LE(NonManifoldEdges(out.mesh), edges / 50);
-  EXPECT_NEAR(SignedVolume(out.mesh) / SignedVolume(in.mesh), 1.0, 0.2);
+  EXPECT_NEAR(SignedVolume(out.mesh) / SignedVolume(in.mesh), 1.0, volume_tolerance);
+  std::cout << "[ info ] " << in.mesh.triangles.size() << " -> " << n << " triangles, volume x"
+            << SignedVolume(out.mesh) / SignedVolume(in.mesh) << ", " << BorderEdges(out.mesh)
+            << " border and " << NonManifoldEdges(out.mesh) << " non-manifold of " << edges
+            << " edges\n";
   const Eigen::AlignedBox3f a = Bounds(in.mesh), b = Bounds(out.mesh);
   EXPECT_LT((a.sizes() - b.sizes()).cwiseAbs().maxCoeff(), 0.1f * a.sizes().maxCoeff());
   // Nothing happens at or above the current count.
@@ -379,12 +399,12 @@ void ExpectGoodDecimation(const SkinnedMesh& in, int target) {
 TEST(Decimate, GeneratedMeshToAThousandTriangles) {
   BodyDimensions d;
   d.ankles = true;
-  ExpectGoodDecimation(GenerateSkinnedMesh(BareSkeleton(d)), 1000);
+  ExpectGoodDecimation(GenerateSkinnedMesh(BareSkeleton(d)), 1000, 0.3);
 }
 
 TEST(Decimate, MakeHumanToAThousandTriangles) {
   REQUIRE_MAKEHUMAN(dir);
-  ExpectGoodDecimation(LoadSkinnedMesh(dir + "/mesh.obj"), 1000);
+  ExpectGoodDecimation(LoadSkinnedMesh(dir + "/mesh.obj"), 1000, 0.1);
 }
 
 }  // namespace

@@ -1,1 +1,2 @@
 add_subdirectory(cone_body)
+add_subdirectory(skinned_mesh)

@@ -14,8 +14,8 @@
 namespace mocap {
 
 struct SkinBone {
-  std::string name;   // e.g. "LeftForeArm" (CMU names for the MakeHuman rig)
-  int parent = -1;    // index into bones, parents first
+  std::string name;            // e.g. "LeftForeArm" (CMU names for the MakeHuman rig)
+  int parent = -1;             // index into bones, parents first
   Eigen::Vector3d head, tail;  // rest pose, mm, world convention
 };
 

@@ -1,0 +1,556 @@
+// Body model plugin "skinned_mesh": the tracking skeleton of skeleton.h (12 links / 27 DOF, or
+// 10 / 25 without ankles) whose surface is a skinned mesh, either loaded (e.g. the MakeHuman
+// body of shared/data/makehuman-male) or generated (GenerateSkinnedMesh, the default, so that
+// nothing outside the project is needed).
+//
+// The mesh's own skeleton has many more bones than the tracker has links. Each bone is mapped
+// onto one link and moves rigidly with it; linear blend skinning then deforms the surface
+// smoothly across the joints. With the rest state X_rest (the tracking state whose joints sit
+// at the mesh's joints in the mesh's rest pose), bone b follows
+//   M_b(x) = T_link(b)(x) * T_link(b)(X_rest)^-1,
+// so that posing at X_rest reproduces the loaded mesh exactly. A vertex is labelled with the
+// link of its dominant bone (the paper's labels "obtained from the skinning parameters").
+//
+// By default the skeleton's dimensions are fitted to the mesh's skeleton so that its joints
+// coincide with the mesh's joints (FitMeshJoints); explicit dimension options override the fit.
+#include "mocap/skinned_mesh.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "mocap/plugin.h"
+#include "mocap/skeleton.h"
+
+namespace mocap {
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+
+// The skeleton without a surface: link names and kinematics before the model exists.
+class BareSkeleton final : public SkeletonBodyModel {
+ public:
+  using SkeletonBodyModel::SkeletonBodyModel;
+  const Mesh& RestMesh() const override { return mesh_; }
+  void PoseMesh(const State&, Mesh*) const override {}
+
+ private:
+  Mesh mesh_;
+};
+
+// Many mesh bones map onto one tracking link. The built-in table covers the CMU names that
+// the MakeHuman "CMU compliant" rig uses (and CMU BVH files):
+//   Hips, LowerBack, Spine, Spine1           -> torso (the tracker's torso is one rigid link)
+//   LeftShoulder / RightShoulder (collars)   -> torso
+//   Neck, Neck1, Head                        -> head
+//   LeftArm                                  -> left_upper_arm
+//   LeftForeArm, LeftHand                    -> left_lower_arm (no wrist DOF: the hand rides on
+//                                               the forearm; fingers and thumb inherit it)
+//   LeftUpLeg                                -> left_upper_leg
+//   LeftLeg                                  -> left_lower_leg
+//   LeftFoot, LeftToeBase                    -> left_foot (left_lower_leg without ankles)
+//   and the same for Right.
+// A bone named like a link maps to it (the generated mesh). Any other bone (LHipJoint,
+// LThumb, LeftFingerBase, LeftHandFinger1, ...) inherits its parent's link; a root bone
+// that is not in the table goes to the torso. The "bone_map" option overrides entries.
+std::map<std::string, std::string> DefaultBoneMap(bool ankles) {
+  std::map<std::string, std::string> m = {
+      {"Hips", "torso"}, {"LowerBack", "torso"}, {"Spine", "torso"}, {"Spine1", "torso"},
+      {"Neck", "head"},  {"Neck1", "head"},      {"Head", "head"}};
+  for (const std::string side : {"Left", "Right"}) {
+    const std::string l = side == "Left" ? "left_" : "right_";
+    m[side + "Shoulder"] = "torso";
+    m[side + "Arm"] = l + "upper_arm";
+    m[side + "ForeArm"] = l + "lower_arm";
+    m[side + "Hand"] = l + "lower_arm";
+    m[side + "UpLeg"] = l + "upper_leg";
+    m[side + "Leg"] = l + "lower_leg";
+    m[side + "Foot"] = l + (ankles ? "foot" : "lower_leg");
+    m[side + "ToeBase"] = l + (ankles ? "foot" : "lower_leg");
+  }
+  return m;
+}
+
+// The mesh's joints (world mm, rest pose) that the skeleton is fitted to; index 0 = left.
+struct MeshJoints {
+  Eigen::Vector3d pelvis, neck, head_axis;  // head_axis: unit, neck -> top of the head
+  Eigen::Matrix3d torso;                    // rest torso frame (columns x right, y front, z up)
+  Eigen::Vector3d shoulder[2], elbow[2], wrist[2], hip[2], knee[2], ankle[2], toe_dir[2];
+};
+
+struct Prepared {
+  BodyDimensions dims;
+  bool generate = true;
+  int segments = 16;
+  int target_triangles = 0;
+  bool mesh_default_pose = false;
+  SkinnedMesh skin;            // loaded and placed (empty when generated)
+  std::vector<int> bone_link;  // per bone
+  MeshJoints joints;
+};
+
+// Fits the dimensions and records the joints. The rules, per link, use its "top bone" (the
+// bone mapped to it nearest the root: LeftArm for left_upper_arm, LeftForeArm for
+// left_lower_arm, ...):
+//   pelvis     = head of the torso's top bone (Hips). The Hips head rather than the midpoint
+//                of the hip joints: the torso link then starts where the mesh's root bone
+//                does, and hip_drop (here ~24 mm) carries the difference.
+//   neck       = head of the head's top bone (Neck).
+//   shoulder, elbow, hip, knee = heads of the top bones of upper arm, lower arm, upper leg,
+//                lower leg; ankle = head of the foot's top bone (LeftFoot), or without ankles
+//                the tail of the lower leg's top bone (LeftLeg's tail = LeftFoot's head).
+//   wrist      = tail of the lower arm's top bone (LeftForeArm's tail = LeftHand's head).
+//   head top   = the head vertices' highest point along the neck -> top direction, which is
+//                taken from the neck to the mean of the head vertices within 15 mm of the top.
+//   toe        = the foot vertices' farthest extent from the ankle along the foot's top bone.
+// The torso frame: z from pelvis to neck, x (the subject's right) from the left to the right
+// shoulders and hips. Lengths are means of both sides (the skeleton is symmetric); the joint
+// offsets are read in the torso frame.
+void FitMeshJoints(const SkinnedMesh& skin, const std::vector<int>& bone_link,
+                   const std::vector<LinkInfo>& links, bool ankles, const ConfigNode& where,
+                   MeshJoints* j, BodyDimensions* d) {
+  const int num_links = static_cast<int>(links.size());
+  std::vector<int> depth(skin.bones.size(), 0);
+  std::vector<int> top(num_links, -1);
+  for (size_t b = 0; b < skin.bones.size(); ++b) {
+    if (skin.bones[b].parent >= 0) depth[b] = depth[skin.bones[b].parent] + 1;
+    const int l = bone_link[b];
+    if (top[l] < 0 || depth[b] < depth[top[l]]) top[l] = static_cast<int>(b);
+  }
+  for (int l = 0; l < num_links; ++l) {
+    if (top[l] < 0) {
+      where.Fail("no bone of the mesh maps to link '" + links[l].name + "'; name one in bone_map");
+    }
+  }
+  auto head = [&](int link) { return skin.bones[top[link]].head; };
+  auto tail = [&](int link) { return skin.bones[top[link]].tail; };
+  std::vector<std::vector<Eigen::Vector3d>> link_vertices(num_links);
+  for (size_t v = 0; v < skin.mesh.vertices.size(); ++v) {
+    link_vertices[bone_link[skin.mesh.vertex_link[v]]].push_back(
+        skin.mesh.vertices[v].cast<double>());
+  }
+
+  j->pelvis = head(kTorso);
+  j->neck = head(kHead);
+  const int ua[2] = {kLeftUpperArm, kRightUpperArm}, la[2] = {kLeftLowerArm, kRightLowerArm};
+  const int ul[2] = {kLeftUpperLeg, kRightUpperLeg}, ll[2] = {kLeftLowerLeg, kRightLowerLeg};
+  const int ft[2] = {kLeftFoot, kRightFoot};
+  for (int s = 0; s < 2; ++s) {
+    j->shoulder[s] = head(ua[s]);
+    j->elbow[s] = head(la[s]);
+    j->wrist[s] = tail(la[s]);
+    j->hip[s] = head(ul[s]);
+    j->knee[s] = head(ll[s]);
+    j->ankle[s] = ankles ? head(ft[s]) : tail(ll[s]);
+    j->toe_dir[s] = ankles ? Eigen::Vector3d((tail(ft[s]) - head(ft[s])).normalized())
+                           : Eigen::Vector3d::UnitY();
+  }
+  const Eigen::Vector3d z = (j->neck - j->pelvis).normalized();
+  const Eigen::Vector3d lateral = (j->shoulder[1] - j->shoulder[0]) + (j->hip[1] - j->hip[0]);
+  const Eigen::Vector3d x = (lateral - z * z.dot(lateral)).normalized();
+  j->torso.col(0) = x;
+  j->torso.col(1) = z.cross(x);
+  j->torso.col(2) = z;
+
+  // Head: axis towards the top of the head, length to its highest vertex.
+  const auto& hv = link_vertices[kHead];
+  if (hv.empty()) where.Fail("no vertex of the mesh belongs to the head");
+  double top_height = -1e300;
+  for (const auto& p : hv) top_height = std::max(top_height, (p - j->neck).dot(z));
+  Eigen::Vector3d top_mean = Eigen::Vector3d::Zero();
+  int top_count = 0;
+  for (const auto& p : hv) {
+    if ((p - j->neck).dot(z) >= top_height - 15.0) {
+      top_mean += p;
+      ++top_count;
+    }
+  }
+  j->head_axis = (top_mean / top_count - j->neck).normalized();
+  double head_length = 0;
+  for (const auto& p : hv) head_length = std::max(head_length, (p - j->neck).dot(j->head_axis));
+
+  const Eigen::Matrix3d rt = j->torso.transpose();
+  Eigen::Vector3d sh[2], hp[2];
+  for (int s = 0; s < 2; ++s) {
+    sh[s] = rt * (j->shoulder[s] - j->pelvis);
+    hp[s] = rt * (j->hip[s] - j->pelvis);
+  }
+  auto mean_length = [](const Eigen::Vector3d* a, const Eigen::Vector3d* b) {
+    return 0.5 * ((b[0] - a[0]).norm() + (b[1] - a[1]).norm());
+  };
+  d->torso_length = (j->neck - j->pelvis).norm();
+  d->head_length = head_length;
+  d->shoulder_half_width = 0.5 * (sh[1].x() - sh[0].x());
+  d->shoulder_height = 0.5 * (sh[0].z() + sh[1].z());
+  d->hip_half_width = 0.5 * (hp[1].x() - hp[0].x());
+  d->hip_drop = -0.5 * (hp[0].z() + hp[1].z());
+  d->upper_arm_length = mean_length(j->shoulder, j->elbow);
+  d->lower_arm_length = mean_length(j->elbow, j->wrist);
+  d->upper_leg_length = mean_length(j->hip, j->knee);
+  d->lower_leg_length = mean_length(j->knee, j->ankle);
+  if (ankles) {
+    double foot = 0;
+    for (int s = 0; s < 2; ++s) {
+      double extent = 0;
+      for (const auto& p : link_vertices[ft[s]]) {
+        extent = std::max(extent, (p - j->ankle[s]).dot(j->toe_dir[s]));
+      }
+      foot += 0.5 * extent;
+    }
+    if (foot > 0) d->foot_length = foot;
+  }
+}
+
+class SkinnedMeshModel final : public SkeletonBodyModel {
+ public:
+  explicit SkinnedMeshModel(const ConfigNode& node) : SkinnedMeshModel(Prepare(node)) {}
+
+  State DefaultPose() const override {
+    return mesh_default_pose_ ? x_rest_ : SkeletonBodyModel::DefaultPose();
+  }
+  const Mesh& RestMesh() const override { return rest_; }
+
+  // Const and free of shared mutable state: safe to call from many threads at once.
+  void PoseMesh(const State& x, Mesh* posed) const override {
+    const auto t = ForwardKinematics(x);
+    std::vector<Eigen::Isometry3d> m(t.size());
+    for (size_t l = 0; l < t.size(); ++l) m[l] = t[l] * rest_inverse_[l];
+    SkinVertices(link_skin_, m, posed);
+  }
+
+ private:
+  explicit SkinnedMeshModel(Prepared p)
+      : SkeletonBodyModel(p.dims), mesh_default_pose_(p.mesh_default_pose) {
+    SkinnedMesh skin;
+    std::vector<int> bone_link;
+    if (p.generate) {
+      // Generated at the skeleton's default pose, one bone per link: X_rest is that pose (set
+      // first: the generator asks this model for its DefaultPose()).
+      x_rest_ = SkeletonBodyModel::DefaultPose();
+      skin = GenerateSkinnedMesh(*this, p.segments);
+      for (size_t b = 0; b < skin.bones.size(); ++b) bone_link.push_back(static_cast<int>(b));
+    } else {
+      skin = std::move(p.skin);
+      bone_link = std::move(p.bone_link);
+      x_rest_ = FitRestState(p.joints);
+    }
+    if (p.target_triangles > 0) skin = Decimate(skin, p.target_triangles);
+
+    const auto rest_frames = ForwardKinematics(x_rest_);
+    for (const auto& f : rest_frames) rest_inverse_.push_back(f.inverse());
+    // Bones of one link share its transform, so their weights merge: the posed vertices are
+    // the same and the skinning loop runs over fewer terms.
+    const int num_links = static_cast<int>(links().size());
+    link_skin_.mesh = skin.mesh;
+    for (int l = 0; l < num_links; ++l) {
+      SkinBone bone;
+      bone.name = links()[l].name;
+      bone.parent = links()[l].parent;
+      bone.head = rest_frames[l].translation();
+      bone.tail = rest_frames[l] * (LinkAxis(l) * LinkLength(l));
+      link_skin_.bones.push_back(bone);
+    }
+    link_skin_.weights.resize(skin.weights.size());
+    for (size_t v = 0; v < skin.weights.size(); ++v) {
+      std::vector<float> w(num_links, 0.f);
+      for (const auto& [bone, weight] : skin.weights[v]) w[bone_link[bone]] += weight;
+      for (int l = 0; l < num_links; ++l) {
+        if (w[l] > 0.f) link_skin_.weights[v].emplace_back(l, w[l]);
+      }
+      // The label is the link of the dominant bone, not the link of largest merged weight.
+      link_skin_.mesh.vertex_link[v] = bone_link[skin.mesh.vertex_link[v]];
+    }
+    PoseMesh(DefaultPose(), &rest_);
+  }
+
+  static Prepared Prepare(const ConfigNode& node) {
+    ConfigReader r(node);
+    Prepared p;
+    const bool ankles = r.Bool("ankles", true);
+    p.dims.ankles = ankles;
+    const std::string mesh = r.String("mesh", "");
+    const double unit_mm = r.Double("unit_mm", 1000.0, 1e-6, 1e9);
+    p.target_triangles = r.Int("target_triangles", 0, 0, 100000000);
+    p.segments = r.Int("segments", 16, 3, 256);
+    p.mesh_default_pose = r.Choice("default_pose", "skeleton", {"skeleton", "mesh"}) == "mesh";
+    const ConfigNode bone_map = r.Child("bone_map");
+    if (!bone_map.json().is_null() && !bone_map.json().is_object()) {
+      bone_map.Fail("must be an object {bone name: link name}");
+    }
+    const BareSkeleton bare(p.dims);
+    const std::vector<LinkInfo>& links = bare.links();
+    auto link_index = [&](const std::string& name) { return bare.LinkIndex(name); };
+
+    p.generate = mesh.empty();
+    if (p.generate) {
+      if (!bone_map.json().is_null() && !bone_map.json().empty()) {
+        bone_map.Fail("only applies to a loaded mesh (\"mesh\" is empty)");
+      }
+    } else {
+      const ConfigNode mesh_node(node.json().at("mesh"), node.ChildPointer("mesh"));
+      try {
+        p.skin = LoadSkinnedMesh(mesh, unit_mm);
+      } catch (const std::exception& e) {
+        mesh_node.Fail(e.what());
+      }
+      // Placed standing on z = 0 with the root bone above the origin (a translation only):
+      // mesh files put their origin anywhere, and the tracking world's floor is z = 0.
+      float min_z = std::numeric_limits<float>::infinity();
+      for (const auto& v : p.skin.mesh.vertices) min_z = std::min(min_z, v.z());
+      const Eigen::Vector3d root = p.skin.bones.front().head;
+      const Eigen::Vector3d shift(-root.x(), -root.y(), -min_z);
+      for (auto& v : p.skin.mesh.vertices) v += shift.cast<float>();
+      for (auto& b : p.skin.bones) {
+        b.head += shift;
+        b.tail += shift;
+      }
+
+      std::map<std::string, std::string> table = DefaultBoneMap(ankles);
+      std::map<std::string, int> user;
+      if (bone_map.json().is_object()) {
+        for (auto it = bone_map.json().begin(); it != bone_map.json().end(); ++it) {
+          const ConfigNode entry(it.value(), bone_map.ChildPointer(it.key()));
+          if (!it.value().is_string()) entry.Fail("must be a link name (string)");
+          const int l = link_index(it.value().get<std::string>());
+          if (l < 0) {
+            std::string names;
+            for (const auto& li : links) names += (names.empty() ? "" : ", ") + li.name;
+            entry.Fail("unknown link \"" + it.value().get<std::string>() + "\" (links: " + names +
+                       ")");
+          }
+          if (p.skin.BoneIndex(it.key()) < 0) {
+            entry.Fail("the mesh has no bone \"" + it.key() + "\"");
+          }
+          user[it.key()] = l;
+        }
+      }
+      for (const SkinBone& bone : p.skin.bones) {  // parents first
+        int l = -1;
+        if (auto u = user.find(bone.name); u != user.end()) {
+          l = u->second;
+        } else if (auto t = table.find(bone.name); t != table.end()) {
+          l = link_index(t->second);
+        } else {
+          l = link_index(bone.name);
+        }
+        if (l < 0) l = bone.parent >= 0 ? p.bone_link[bone.parent] : static_cast<int>(kTorso);
+        p.bone_link.push_back(l);
+      }
+      FitMeshJoints(p.skin, p.bone_link, links, ankles, mesh_node, &p.joints, &p.dims);
+    }
+    p.dims.Read(&r);  // explicit dimensions override the defaults or the fit
+    r.Finish();
+    return p;
+  }
+
+  // The hinge axis of a 1-DOF link in its parent's frame, read off the forward kinematics so
+  // that it follows skeleton.cc rather than a copy of its table.
+  Eigen::Vector3d HingeAxis(int link) const {
+    State x = SkeletonBodyModel::DefaultPose();
+    const int q = links()[link].dof_offset;
+    const int parent = links()[link].parent;
+    x[q] = 0;
+    auto t0 = ForwardKinematics(x);
+    x[q] = 0.5;
+    auto t1 = ForwardKinematics(x);
+    const Eigen::Matrix3d r0 = t0[parent].linear().transpose() * t0[link].linear();
+    const Eigen::Matrix3d r1 = t1[parent].linear().transpose() * t1[link].linear();
+    return Eigen::AngleAxisd(r0.transpose() * r1).axis();  // r1 = r0 * Rot(axis, 0.5)
+  }
+
+  // Levenberg-Marquardt on the limb's coordinates `dofs` (numeric Jacobian through the forward
+  // kinematics), minimising the squared distances of the model points (link, point in the
+  // link's frame) to their mesh targets; hinges stay within their limits.
+  void RefineLimb(const std::vector<int>& dofs,
+                  const std::vector<std::pair<int, Eigen::Vector3d>>& points,
+                  const std::vector<Eigen::Vector3d>& targets, State* x) const {
+    const int n = static_cast<int>(dofs.size());
+    const int m = 3 * static_cast<int>(points.size());
+    auto residual = [&](const State& s) {
+      const auto t = ForwardKinematics(s);
+      Eigen::VectorXd r(m);
+      for (size_t i = 0; i < points.size(); ++i) {
+        r.segment<3>(3 * i) = t[points[i].first] * points[i].second - targets[i];
+      }
+      return r;
+    };
+    auto clamp = [&](State* s) {
+      for (int d : dofs) {
+        if (dof_kinds()[d] == DofKind::kHinge) {
+          (*s)[d] = std::clamp((*s)[d], lower_limits()[d], upper_limits()[d]);
+        }
+      }
+    };
+    Eigen::VectorXd r = residual(*x);
+    double lambda = 1e-3;
+    for (int iter = 0; iter < 100 && lambda < 1e8; ++iter) {
+      Eigen::MatrixXd jac(m, n);
+      for (int k = 0; k < n; ++k) {
+        State a = *x, b = *x;
+        a[dofs[k]] += 1e-6;
+        b[dofs[k]] -= 1e-6;
+        jac.col(k) = (residual(a) - residual(b)) / 2e-6;
+      }
+      const Eigen::MatrixXd jtj = jac.transpose() * jac;
+      const Eigen::VectorXd g = jac.transpose() * r;
+      if (g.norm() < 1e-9) break;
+      Eigen::MatrixXd a = jtj;
+      a.diagonal() += lambda * (jtj.diagonal().array() + 1e-9).matrix();
+      const Eigen::VectorXd step = a.ldlt().solve(-g);
+      State trial = *x;
+      for (int k = 0; k < n; ++k) trial[dofs[k]] += step[k];
+      clamp(&trial);
+      const Eigen::VectorXd rt = residual(trial);
+      if (rt.squaredNorm() < r.squaredNorm()) {
+        *x = trial;
+        r = rt;
+        lambda = std::max(lambda * 0.3, 1e-9);
+        if (step.norm() < 1e-10) break;
+      } else {
+        lambda *= 10;
+      }
+    }
+  }
+
+  // The rest state X_rest: the torso at the pelvis with the mesh's torso frame. Every limb
+  // starts from a closed form: its 3-DOF block points the link's axis exactly from the
+  // proximal to the middle mesh joint (shoulder -> elbow, hip -> knee), and the twist about
+  // that axis (sampled every 0.25 degrees) with the best hinge angles (closed form, within the
+  // limits) points the child links closest to the mesh's next joints (the forearm to the wrist;
+  // the shin to the ankle and the foot to the toes, length-weighted). For a clearly bent elbow
+  // this is the plane of shoulder, elbow and wrist. A hinge cannot follow a knee that also
+  // bends sideways (MakeHuman's legs: 3 degrees), so a small least-squares fit (RefineLimb)
+  // then moves all the limb's coordinates to minimise the squared misses at the middle joint,
+  // the distal joint and the toe together. The head's axis points to the top of the head with
+  // the torso's twist.
+  State FitRestState(const MeshJoints& j) const {
+    State x = State::Zero(StateSize());
+    const Eigen::Matrix3d& r0 = j.torso;
+    x.segment<3>(0) = j.pelvis;
+    x.segment<3>(3) = MatrixToEulerZXY(r0);
+    // A frame with the given z axis and x as close to `hint` as z allows, then twisted by psi
+    // about z.
+    auto frame = [](const Eigen::Vector3d& z, const Eigen::Vector3d& hint, double psi) {
+      Eigen::Vector3d x0 = hint - z * z.dot(hint);
+      if (x0.norm() < 1e-9) x0 = z.unitOrthogonal();
+      x0.normalize();
+      const Eigen::Vector3d y0 = z.cross(x0);
+      const Eigen::Vector3d xa = std::cos(psi) * x0 + std::sin(psi) * y0;
+      Eigen::Matrix3d r;
+      r.col(0) = xa;
+      r.col(1) = z.cross(xa);
+      r.col(2) = z;
+      return r;
+    };
+    {
+      const Eigen::Matrix3d rh = frame(j.head_axis, r0.col(0), 0.0);
+      x.segment<3>(links()[kHead].dof_offset) = MatrixToEulerZXY(r0.transpose() * rh);
+    }
+    std::vector<Eigen::Vector3d> hinge(links().size(), Eigen::Vector3d::UnitX());
+    for (size_t l = 0; l < links().size(); ++l) {
+      if (links()[l].dof_count == 1) hinge[l] = HingeAxis(static_cast<int>(l));
+    }
+    // Best hinge angle turning `rest_dir` (the child's axis at zero angle, in the parent frame
+    // `r`) about the hinge onto `target` (world), clamped to the limits; adds the squared miss.
+    auto best_hinge = [&](int link, const Eigen::Matrix3d& r, const Eigen::Vector3d& rest_dir,
+                          const Eigen::Vector3d& target, double* cost) {
+      const Eigen::Vector3d& axis = hinge[link];
+      const Eigen::Vector3d t = r.transpose() * target;
+      // Rot(axis, q) rest_dir = c_par + cos q c_perp + sin q (axis x c_perp)
+      const Eigen::Vector3d perp = rest_dir - axis * axis.dot(rest_dir);
+      const Eigen::Vector3d side = axis.cross(perp);
+      const int k = links()[link].dof_offset;
+      const double q =
+          std::clamp(std::atan2(t.dot(side), t.dot(perp)), lower_limits()[k], upper_limits()[k]);
+      const Eigen::Vector3d got = Eigen::AngleAxisd(q, axis) * rest_dir;
+      *cost += (got - t).squaredNorm();
+      return q;
+    };
+    const int ua[2] = {kLeftUpperArm, kRightUpperArm}, la[2] = {kLeftLowerArm, kRightLowerArm};
+    const int ul[2] = {kLeftUpperLeg, kRightUpperLeg}, ll[2] = {kLeftLowerLeg, kRightLowerLeg};
+    const int ft[2] = {kLeftFoot, kRightFoot};
+    const BodyDimensions& d = dimensions();
+    const Eigen::Vector3d down(0, 0, -1), forward(0, 1, 0);
+    for (int s = 0; s < 2; ++s) {
+      for (int limb = 0; limb < 2; ++limb) {
+        const bool arm = limb == 0;
+        const Eigen::Vector3d proximal = arm ? j.shoulder[s] : j.hip[s];
+        const Eigen::Vector3d middle = arm ? j.elbow[s] : j.knee[s];
+        const Eigen::Vector3d distal = arm ? j.wrist[s] : j.ankle[s];
+        const int upper = arm ? ua[s] : ul[s], lower = arm ? la[s] : ll[s];
+        const bool foot = !arm && d.ankles;
+        const Eigen::Vector3d z = -(middle - proximal).normalized();  // links hang along -z
+        const Eigen::Vector3d to_distal = (distal - middle).normalized();
+        const double lower_len = arm ? d.lower_arm_length : d.lower_leg_length;
+        double best_cost = std::numeric_limits<double>::infinity();
+        double best_psi = 0;
+        for (int step = -720; step < 720; ++step) {
+          const double psi = step * 0.25 * kDeg;
+          const Eigen::Matrix3d r = frame(z, r0.col(0), psi);
+          double cost = 0;
+          const double q = best_hinge(lower, r, down, to_distal, &cost);
+          cost *= lower_len * lower_len;
+          if (foot) {
+            double foot_cost = 0;
+            const Eigen::Matrix3d rl = r * Eigen::AngleAxisd(q, hinge[lower]).toRotationMatrix();
+            best_hinge(ft[s], rl, forward, j.toe_dir[s], &foot_cost);
+            cost += foot_cost * d.foot_length * d.foot_length;
+          }
+          if (cost < best_cost - 1e-12) {
+            best_cost = cost;
+            best_psi = psi;
+          }
+        }
+        const Eigen::Matrix3d r = frame(z, r0.col(0), best_psi);
+        double unused = 0;
+        const double q = best_hinge(lower, r, down, to_distal, &unused);
+        x.segment<3>(links()[upper].dof_offset) = MatrixToEulerZXY(r0.transpose() * r);
+        x[links()[lower].dof_offset] = q;
+        if (foot) {
+          const Eigen::Matrix3d rl = r * Eigen::AngleAxisd(q, hinge[lower]).toRotationMatrix();
+          x[links()[ft[s]].dof_offset] = best_hinge(ft[s], rl, forward, j.toe_dir[s], &unused);
+        }
+        std::vector<int> dofs;
+        for (int k = 0; k < 3; ++k) dofs.push_back(links()[upper].dof_offset + k);
+        dofs.push_back(links()[lower].dof_offset);
+        std::vector<std::pair<int, Eigen::Vector3d>> points = {
+            {lower, Eigen::Vector3d::Zero()}, {lower, LinkAxis(lower) * LinkLength(lower)}};
+        std::vector<Eigen::Vector3d> targets = {middle, distal};
+        if (foot) {
+          dofs.push_back(links()[ft[s]].dof_offset);
+          points.emplace_back(ft[s], LinkAxis(ft[s]) * LinkLength(ft[s]));
+          targets.push_back(distal + j.toe_dir[s] * LinkLength(ft[s]));
+        }
+        RefineLimb(dofs, points, targets, &x);
+      }
+    }
+    return x;
+  }
+
+  bool mesh_default_pose_ = false;
+  State x_rest_;
+  std::vector<Eigen::Isometry3d> rest_inverse_;  // T_link(X_rest)^-1
+  SkinnedMesh link_skin_;  // bones = links, weights merged per link, vertex_link = labels
+  Mesh rest_;
+};
+
+}  // namespace
+}  // namespace mocap
+
+MOCAP_DEFINE_PLUGIN("model", BodyModel, mocap::SkinnedMeshModel, "skinned_mesh",
+                    "skeleton of 12 links / 27 DOF (10 / 25 without ankles) with a linear-blend "
+                    "skinned surface (a MakeHuman-style mesh, or a generated one)",
+                    "ankles (true): 1-DOF feet (12 links / 27 DOF); false: 10 links / 25 DOF\n"
+                    "mesh (\"\"): skinned mesh file (.obj with skeleton.txt + weights.txt beside "
+                    "it, or .dae/.fbx/... via assimp), relative to the current directory; \"\" = "
+                    "generate tubes around the skeleton\n"
+                    "unit_mm (1000): millimetres per file unit\n"
+                    "target_triangles (0): decimate to about this many triangles (0 = keep)\n"
+                    "bone_map ({}): {mesh bone: link} overriding the built-in CMU/MakeHuman table\n"
+                    "default_pose (\"skeleton\"): or \"mesh\": the mesh's own rest pose\n"
+                    "segments (16): vertices around each ring of the generated mesh\n"
+                    "torso_length, upper_arm_length, ... (mm): override the dimensions fitted to "
+                    "the mesh's skeleton")
