@@ -1,5 +1,7 @@
 // `mocap report OUT`: the paper-style table of an experiment (Fig. 5/6, Table 1 shape).
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <iomanip>
 #include <iostream>
 #include <map>
@@ -40,12 +42,26 @@ int Report(const std::vector<std::string>& args) {
     return 0;
   const std::string path = out + "/summary.json";
   Json summary;
-  try {
-    summary = Json::parse(ReadFile(path));
-  } catch (const Json::parse_error& e) {
-    throw std::runtime_error(path + ": invalid JSON: " + e.what());
+  if (std::filesystem::exists(path)) {
+    try {
+      summary = Json::parse(ReadFile(path));
+    } catch (const Json::parse_error& e) {
+      throw std::runtime_error(path + ": invalid JSON: " + e.what());
+    }
+    if (!summary.contains("runs")) throw std::runtime_error(path + ": no \"runs\" array");
+  } else {
+    // An experiment still running (or interrupted): report the runs finished so far.
+    if (!std::filesystem::is_directory(out)) throw std::runtime_error(out + ": no such folder");
+    summary = {{"experiment", std::filesystem::path(out).filename().string() + " (partial)"},
+               {"runs", Json::array()}};
+    std::vector<std::string> files;
+    for (const auto& e : std::filesystem::directory_iterator(out)) {
+      if (std::filesystem::exists(e.path() / "run.json")) files.push_back((e.path() / "run.json").string());
+    }
+    std::sort(files.begin(), files.end());
+    for (const auto& f : files) summary["runs"].push_back(Json::parse(ReadFile(f)));
+    if (summary["runs"].empty()) throw std::runtime_error(out + ": no finished runs (no summary.json, no */run.json)");
   }
-  if (!summary.contains("runs")) throw std::runtime_error(path + ": no \"runs\" array");
   // The configuration without the sequence axis: runs are grouped by (sequence, config).
   struct Group {
     std::vector<double> abs, rel, abs_std, rel_std, secs;
@@ -76,12 +92,12 @@ int Report(const std::vector<std::string>& args) {
             << summary["runs"].size() << " runs\n\n";
   std::cout << "Error per sequence: mean ± std over runs of each run's time-averaged error (mm);\n"
                "'frame std' is the mean over runs of the std over frames.\n\n";
-  std::cout << std::left << std::setw(16) << "sequence" << std::setw(22) << "config" << std::right
+  std::cout << std::left << std::setw(22) << "sequence" << std::setw(22) << "config" << std::right
             << std::setw(5) << "runs" << std::setw(9) << "samples" << std::setw(16) << "abs (mm)"
             << std::setw(11) << "frame std" << std::setw(16) << "rel (mm)" << std::setw(11)
             << "frame std" << std::setw(9) << "s/frame" << "\n";
   auto row = [&](const std::string& seq, const std::string& config, const Group& g) {
-    std::cout << std::left << std::setw(16) << seq << std::setw(22) << config << std::right
+    std::cout << std::left << std::setw(22) << seq << std::setw(22) << config << std::right
               << std::setw(5) << g.abs.size() << std::setw(9) << g.samples << std::setw(17)
               << PlusMinus(Summarize(g.abs)) << std::setw(11) << std::fixed << std::setprecision(1)
               << Summarize(g.abs_std).mean << std::setw(17) << PlusMinus(Summarize(g.rel))
