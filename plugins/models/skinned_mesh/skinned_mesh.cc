@@ -5,14 +5,19 @@
 //
 // The mesh's own skeleton has many more bones than the tracker has links. Each bone is mapped
 // onto one link and moves rigidly with it; linear blend skinning then deforms the surface
-// smoothly across the joints. With the rest state X_rest (the tracking state whose joints sit
-// at the mesh's joints in the mesh's rest pose), bone b follows
-//   M_b(x) = T_link(b)(x) * T_link(b)(X_rest)^-1,
-// so that posing at X_rest reproduces the loaded mesh exactly. A vertex is labelled with the
-// link of its dominant bone (the paper's labels "obtained from the skinning parameters").
+// smoothly across the joints. With the rest state X_rest (the tracking state whose links point
+// along the mesh's bones in the mesh's rest pose), bone b follows
+//   M_b(x) = T_link(b)(x) * T_link(b)(X_rest)^-1 * T(q_b - head_b),
+// where q_b is where the bone's head belongs on the model at X_rest. A vertex is labelled with
+// the link of its dominant bone (the paper's labels "obtained from the skinning parameters").
 //
 // By default the skeleton's dimensions are fitted to the mesh's skeleton so that its joints
-// coincide with the mesh's joints (FitMeshJoints); explicit dimension options override the fit.
+// coincide with the mesh's joints (FitMeshJoints); then q_b = head_b and posing at X_rest
+// reproduces the loaded mesh exactly. Explicit dimension options override the fit, and the mesh
+// is retargeted to them as the mocap synthesis does with a clip's subject (RetargetShifts):
+// every bone's head goes to the corresponding point of the model (a link-starting bone's to
+// the model's joint), so the surface follows the model's skeleton, stretched or compressed
+// across the joints by the skinning blend.
 #include "mocap/skinned_mesh.h"
 
 #include <algorithm>
@@ -89,8 +94,23 @@ struct Prepared {
   bool mesh_default_pose = false;
   SkinnedMesh skin;            // loaded and placed (empty when generated)
   std::vector<int> bone_link;  // per bone
+  std::vector<int> top_bone;   // per link: its bone nearest the root
   MeshJoints joints;
+  BodyDimensions fitted;       // the dimensions fitted to the mesh (before explicit options)
 };
+
+// Per link, the bone mapped to it nearest the root ("top bone"), -1 if none.
+std::vector<int> TopBones(const SkinnedMesh& skin, const std::vector<int>& bone_link,
+                          int num_links) {
+  std::vector<int> depth(skin.bones.size(), 0);
+  std::vector<int> top(num_links, -1);
+  for (size_t b = 0; b < skin.bones.size(); ++b) {
+    if (skin.bones[b].parent >= 0) depth[b] = depth[skin.bones[b].parent] + 1;
+    const int l = bone_link[b];
+    if (top[l] < 0 || depth[b] < depth[top[l]]) top[l] = static_cast<int>(b);
+  }
+  return top;
+}
 
 // Fits the dimensions and records the joints. The rules, per link, use its "top bone" (the
 // bone mapped to it nearest the root: LeftArm for left_upper_arm, LeftForeArm for
@@ -113,13 +133,7 @@ void FitMeshJoints(const SkinnedMesh& skin, const std::vector<int>& bone_link,
                    const std::vector<LinkInfo>& links, bool ankles, const ConfigNode& where,
                    MeshJoints* j, BodyDimensions* d) {
   const int num_links = static_cast<int>(links.size());
-  std::vector<int> depth(skin.bones.size(), 0);
-  std::vector<int> top(num_links, -1);
-  for (size_t b = 0; b < skin.bones.size(); ++b) {
-    if (skin.bones[b].parent >= 0) depth[b] = depth[skin.bones[b].parent] + 1;
-    const int l = bone_link[b];
-    if (top[l] < 0 || depth[b] < depth[top[l]]) top[l] = static_cast<int>(b);
-  }
+  const std::vector<int> top = TopBones(skin, bone_link, num_links);
   for (int l = 0; l < num_links; ++l) {
     if (top[l] < 0) {
       where.Fail("no bone of the mesh maps to link '" + links[l].name + "'; name one in bone_map");
@@ -204,6 +218,35 @@ void FitMeshJoints(const SkinnedMesh& skin, const std::vector<int>& bone_link,
   }
 }
 
+// The dimensions' lengths and offsets, for comparing them.
+std::vector<double> DimensionValues(const BodyDimensions& d) {
+  return {d.torso_length,      d.head_length,      d.shoulder_half_width, d.shoulder_height,
+          d.hip_half_width,    d.hip_drop,         d.upper_arm_length,    d.lower_arm_length,
+          d.upper_leg_length,  d.lower_leg_length, d.foot_length};
+}
+
+bool SameDimensions(const BodyDimensions& a, const BodyDimensions& b) {
+  return DimensionValues(a) == DimensionValues(b);
+}
+
+// The largest relative departure of `d` from `fitted` (offsets near zero, e.g. hip_drop,
+// relative to 100 mm).
+double DimensionDeparture(const BodyDimensions& d, const BodyDimensions& fitted) {
+  const std::vector<double> a = DimensionValues(d), f = DimensionValues(fitted);
+  double worst = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    worst = std::max(worst, std::abs(a[i] - f[i]) / std::max(std::abs(f[i]), 100.0));
+  }
+  return worst;
+}
+
+// With the mesh's own (fitted) dimensions the skeleton's joints miss the mesh's by a few mm
+// (up to ~9 mm for MakeHuman: the knees bend sideways, the shoulders sit forward). Those misses
+// are kept at the fitted dimensions (the mesh is reproduced exactly) and faded out linearly
+// until the dimensions depart this much (relative) from the fitted ones, beyond which every
+// link-starting bone's head sits exactly at the model's joint.
+constexpr double kResidualFade = 0.05;
+
 class SkinnedMeshModel final : public SkeletonBodyModel {
  public:
   explicit SkinnedMeshModel(const ConfigNode& node) : SkinnedMeshModel(Prepare(node)) {}
@@ -216,8 +259,8 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
   // Const and free of shared mutable state: safe to call from many threads at once.
   void PoseMesh(const State& x, Mesh* posed) const override {
     const auto t = ForwardKinematics(x);
-    std::vector<Eigen::Isometry3d> m(t.size());
-    for (size_t l = 0; l < t.size(); ++l) m[l] = t[l] * rest_inverse_[l];
+    std::vector<Eigen::Isometry3d> m(group_link_.size());
+    for (size_t g = 0; g < m.size(); ++g) m[g] = t[group_link_[g]] * group_from_rest_[g];
     SkinVertices(link_skin_, m, posed);
   }
 
@@ -226,6 +269,7 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
       : SkeletonBodyModel(p.dims), mesh_default_pose_(p.mesh_default_pose) {
     SkinnedMesh skin;
     std::vector<int> bone_link;
+    std::vector<Eigen::Vector3d> bone_shift;  // per bone: q_b - head_b (empty: all zero)
     if (p.generate) {
       // Generated at the skeleton's default pose, one bone per link: X_rest is that pose (set
       // first: the generator asks this model for its DefaultPose()).
@@ -235,35 +279,94 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
     } else {
       skin = std::move(p.skin);
       bone_link = std::move(p.bone_link);
-      x_rest_ = FitRestState(p.joints);
+      // The rest state's angles are fitted with the mesh's own dimensions: link directions do
+      // not depend on lengths, so with other dimensions the same angles still point every link
+      // along the mesh's bones (and with the fitted ones this is the old fit, bit for bit).
+      const BareSkeleton fitted(p.fitted);
+      x_rest_ = FitRestState(fitted, p.joints);
+      if (!SameDimensions(p.dims, p.fitted)) {
+        bone_shift = RetargetShifts(fitted, skin, bone_link, p.top_bone);
+      }
     }
     if (p.target_triangles > 0) skin = Decimate(skin, p.target_triangles);
 
     const auto rest_frames = ForwardKinematics(x_rest_);
-    for (const auto& f : rest_frames) rest_inverse_.push_back(f.inverse());
-    // Bones of one link share its transform, so their weights merge: the posed vertices are
-    // the same and the skinning loop runs over fewer terms.
+    std::vector<Eigen::Isometry3d> rest_inverse;  // T_link(X_rest)^-1
+    for (const auto& f : rest_frames) rest_inverse.push_back(f.inverse());
+    // Bones of one link with the same retargeting shift share a transform, so their weights
+    // merge into one skinning group: the posed vertices are the same and the skinning loop runs
+    // over fewer terms. Groups 0..num_links-1 are the links with no shift (without retargeting
+    // the only ones); each distinct (link, shift) adds one.
     const int num_links = static_cast<int>(links().size());
     link_skin_.mesh = skin.mesh;
-    for (int l = 0; l < num_links; ++l) {
+    auto add_group = [&](int l, const Eigen::Vector3d& shift) {
       SkinBone bone;
       bone.name = links()[l].name;
       bone.parent = links()[l].parent;
       bone.head = rest_frames[l].translation();
       bone.tail = rest_frames[l] * (LinkAxis(l) * LinkLength(l));
       link_skin_.bones.push_back(bone);
+      group_link_.push_back(l);
+      group_shift_.push_back(shift);
+      Eigen::Isometry3d m = rest_inverse[l];
+      if (!shift.isZero(0.0)) m = m * Eigen::Translation3d(shift);
+      group_from_rest_.push_back(m);
+      return static_cast<int>(group_link_.size()) - 1;
+    };
+    for (int l = 0; l < num_links; ++l) add_group(l, Eigen::Vector3d::Zero());
+    std::vector<int> bone_group(bone_link.begin(), bone_link.end());
+    for (size_t b = 0; b < bone_shift.size(); ++b) {
+      const Eigen::Vector3d& shift = bone_shift[b];
+      if (shift.isZero(0.0)) continue;
+      int g = -1;
+      for (size_t k = num_links; k < group_link_.size() && g < 0; ++k) {
+        if (group_link_[k] == bone_link[b] && group_shift_[k] == shift) g = static_cast<int>(k);
+      }
+      bone_group[b] = g >= 0 ? g : add_group(bone_link[b], shift);
     }
+    const int num_groups = static_cast<int>(group_link_.size());
     link_skin_.weights.resize(skin.weights.size());
     for (size_t v = 0; v < skin.weights.size(); ++v) {
-      std::vector<float> w(num_links, 0.f);
-      for (const auto& [bone, weight] : skin.weights[v]) w[bone_link[bone]] += weight;
-      for (int l = 0; l < num_links; ++l) {
-        if (w[l] > 0.f) link_skin_.weights[v].emplace_back(l, w[l]);
+      std::vector<float> w(num_groups, 0.f);
+      for (const auto& [bone, weight] : skin.weights[v]) w[bone_group[bone]] += weight;
+      for (int g = 0; g < num_groups; ++g) {
+        if (w[g] > 0.f) link_skin_.weights[v].emplace_back(g, w[g]);
       }
       // The label is the link of the dominant bone, not the link of largest merged weight.
       link_skin_.mesh.vertex_link[v] = bone_link[skin.mesh.vertex_link[v]];
     }
     PoseMesh(DefaultPose(), &rest_);
+  }
+
+  // Retargeting to dimensions other than the fitted ones (`fitted` = the skeleton with them;
+  // both at X_rest, whose link frames have the same rotations): bone b of link l moves rigidly
+  // by q_b - head_b, where q_b maps its head from the fitted link segment to this model's.
+  // In the link's frame (axis u, fitted length L_f, model length L_m) the head's coordinate a
+  // along u becomes a * L_m / L_f on the segment, a - L_f + L_m beyond its end (hands, fingers)
+  // and stays below its start; the perpendicular offset is kept. So a link-starting bone (the
+  // link's top bone: Hips, Neck, LeftArm, LeftForeArm, LeftUpLeg, LeftLeg, LeftFoot) goes to
+  // the model's joint (up to the faded fit residual, kResidualFade), LeftHand to the wrist, and
+  // Spine, Spine1, the collars, fingers and toes to the corresponding points of the model.
+  std::vector<Eigen::Vector3d> RetargetShifts(const SkeletonBodyModel& fitted,
+                                              const SkinnedMesh& skin,
+                                              const std::vector<int>& bone_link,
+                                              const std::vector<int>& top_bone) const {
+    const auto tf = fitted.ForwardKinematics(x_rest_);
+    const auto tm = ForwardKinematics(x_rest_);
+    const double fade =
+        std::min(1.0, DimensionDeparture(dimensions(), fitted.dimensions()) / kResidualFade);
+    std::vector<Eigen::Vector3d> shift(skin.bones.size());
+    for (size_t b = 0; b < skin.bones.size(); ++b) {
+      const int l = bone_link[b];
+      const Eigen::Vector3d u = LinkAxis(l);
+      const double lf = fitted.LinkLength(l), lm = LinkLength(l);
+      Eigen::Vector3d p = tf[l].inverse() * skin.bones[b].head;  // in the fitted link's frame
+      if (top_bone[l] == static_cast<int>(b)) p *= 1.0 - fade;   // the fit's residual
+      const double a = p.dot(u);
+      const double mapped = a <= 0 ? a : a <= lf ? a * lm / lf : a - lf + lm;
+      shift[b] = tm[l] * (p + (mapped - a) * u) - skin.bones[b].head;
+    }
+    return shift;
   }
 
   static Prepared Prepare(const ConfigNode& node) {
@@ -340,7 +443,9 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
         p.bone_link.push_back(l);
       }
       FitMeshJoints(p.skin, p.bone_link, links, ankles, mesh_node, &p.joints, &p.dims);
+      p.top_bone = TopBones(p.skin, p.bone_link, static_cast<int>(links.size()));
     }
+    p.fitted = p.dims;
     p.dims.Read(&r);  // explicit dimensions override the defaults or the fit
     r.Finish();
     return p;
@@ -348,14 +453,14 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
 
   // The hinge axis of a 1-DOF link in its parent's frame, read off the forward kinematics so
   // that it follows skeleton.cc rather than a copy of its table.
-  Eigen::Vector3d HingeAxis(int link) const {
-    State x = SkeletonBodyModel::DefaultPose();
-    const int q = links()[link].dof_offset;
-    const int parent = links()[link].parent;
+  static Eigen::Vector3d HingeAxis(const SkeletonBodyModel& sk, int link) {
+    State x = sk.SkeletonBodyModel::DefaultPose();
+    const int q = sk.links()[link].dof_offset;
+    const int parent = sk.links()[link].parent;
     x[q] = 0;
-    auto t0 = ForwardKinematics(x);
+    auto t0 = sk.ForwardKinematics(x);
     x[q] = 0.5;
-    auto t1 = ForwardKinematics(x);
+    auto t1 = sk.ForwardKinematics(x);
     const Eigen::Matrix3d r0 = t0[parent].linear().transpose() * t0[link].linear();
     const Eigen::Matrix3d r1 = t1[parent].linear().transpose() * t1[link].linear();
     return Eigen::AngleAxisd(r0.transpose() * r1).axis();  // r1 = r0 * Rot(axis, 0.5)
@@ -364,13 +469,13 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
   // Levenberg-Marquardt on the limb's coordinates `dofs` (numeric Jacobian through the forward
   // kinematics), minimising the squared distances of the model points (link, point in the
   // link's frame) to their mesh targets; hinges stay within their limits.
-  void RefineLimb(const std::vector<int>& dofs,
+  static void RefineLimb(const SkeletonBodyModel& sk, const std::vector<int>& dofs,
                   const std::vector<std::pair<int, Eigen::Vector3d>>& points,
-                  const std::vector<Eigen::Vector3d>& targets, State* x) const {
+                  const std::vector<Eigen::Vector3d>& targets, State* x) {
     const int n = static_cast<int>(dofs.size());
     const int m = 3 * static_cast<int>(points.size());
     auto residual = [&](const State& s) {
-      const auto t = ForwardKinematics(s);
+      const auto t = sk.ForwardKinematics(s);
       Eigen::VectorXd r(m);
       for (size_t i = 0; i < points.size(); ++i) {
         r.segment<3>(3 * i) = t[points[i].first] * points[i].second - targets[i];
@@ -379,8 +484,8 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
     };
     auto clamp = [&](State* s) {
       for (int d : dofs) {
-        if (dof_kinds()[d] == DofKind::kHinge) {
-          (*s)[d] = std::clamp((*s)[d], lower_limits()[d], upper_limits()[d]);
+        if (sk.dof_kinds()[d] == DofKind::kHinge) {
+          (*s)[d] = std::clamp((*s)[d], sk.lower_limits()[d], sk.upper_limits()[d]);
         }
       }
     };
@@ -426,8 +531,8 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
   // then moves all the limb's coordinates to minimise the squared misses at the middle joint,
   // the distal joint and the toe together. The head's axis points to the top of the head with
   // the torso's twist.
-  State FitRestState(const MeshJoints& j) const {
-    State x = State::Zero(StateSize());
+  static State FitRestState(const SkeletonBodyModel& sk, const MeshJoints& j) {
+    State x = State::Zero(sk.StateSize());
     const Eigen::Matrix3d& r0 = j.torso;
     x.segment<3>(0) = j.pelvis;
     x.segment<3>(3) = MatrixToEulerZXY(r0);
@@ -447,11 +552,11 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
     };
     {
       const Eigen::Matrix3d rh = frame(j.head_axis, r0.col(0), 0.0);
-      x.segment<3>(links()[kHead].dof_offset) = MatrixToEulerZXY(r0.transpose() * rh);
+      x.segment<3>(sk.links()[kHead].dof_offset) = MatrixToEulerZXY(r0.transpose() * rh);
     }
-    std::vector<Eigen::Vector3d> hinge(links().size(), Eigen::Vector3d::UnitX());
-    for (size_t l = 0; l < links().size(); ++l) {
-      if (links()[l].dof_count == 1) hinge[l] = HingeAxis(static_cast<int>(l));
+    std::vector<Eigen::Vector3d> hinge(sk.links().size(), Eigen::Vector3d::UnitX());
+    for (size_t l = 0; l < sk.links().size(); ++l) {
+      if (sk.links()[l].dof_count == 1) hinge[l] = HingeAxis(sk, static_cast<int>(l));
     }
     // Best hinge angle turning `rest_dir` (the child's axis at zero angle, in the parent frame
     // `r`) about the hinge onto `target` (world), clamped to the limits; adds the squared miss.
@@ -462,9 +567,9 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
       // Rot(axis, q) rest_dir = c_par + cos q c_perp + sin q (axis x c_perp)
       const Eigen::Vector3d perp = rest_dir - axis * axis.dot(rest_dir);
       const Eigen::Vector3d side = axis.cross(perp);
-      const int k = links()[link].dof_offset;
-      const double q =
-          std::clamp(std::atan2(t.dot(side), t.dot(perp)), lower_limits()[k], upper_limits()[k]);
+      const int k = sk.links()[link].dof_offset;
+      const double q = std::clamp(std::atan2(t.dot(side), t.dot(perp)), sk.lower_limits()[k],
+                                  sk.upper_limits()[k]);
       const Eigen::Vector3d got = Eigen::AngleAxisd(q, axis) * rest_dir;
       *cost += (got - t).squaredNorm();
       return q;
@@ -472,7 +577,7 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
     const int ua[2] = {kLeftUpperArm, kRightUpperArm}, la[2] = {kLeftLowerArm, kRightLowerArm};
     const int ul[2] = {kLeftUpperLeg, kRightUpperLeg}, ll[2] = {kLeftLowerLeg, kRightLowerLeg};
     const int ft[2] = {kLeftFoot, kRightFoot};
-    const BodyDimensions& d = dimensions();
+    const BodyDimensions& d = sk.dimensions();
     const Eigen::Vector3d down(0, 0, -1), forward(0, 1, 0);
     for (int s = 0; s < 2; ++s) {
       for (int limb = 0; limb < 2; ++limb) {
@@ -507,24 +612,24 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
         const Eigen::Matrix3d r = frame(z, r0.col(0), best_psi);
         double unused = 0;
         const double q = best_hinge(lower, r, down, to_distal, &unused);
-        x.segment<3>(links()[upper].dof_offset) = MatrixToEulerZXY(r0.transpose() * r);
-        x[links()[lower].dof_offset] = q;
+        x.segment<3>(sk.links()[upper].dof_offset) = MatrixToEulerZXY(r0.transpose() * r);
+        x[sk.links()[lower].dof_offset] = q;
         if (foot) {
           const Eigen::Matrix3d rl = r * Eigen::AngleAxisd(q, hinge[lower]).toRotationMatrix();
-          x[links()[ft[s]].dof_offset] = best_hinge(ft[s], rl, forward, j.toe_dir[s], &unused);
+          x[sk.links()[ft[s]].dof_offset] = best_hinge(ft[s], rl, forward, j.toe_dir[s], &unused);
         }
         std::vector<int> dofs;
-        for (int k = 0; k < 3; ++k) dofs.push_back(links()[upper].dof_offset + k);
-        dofs.push_back(links()[lower].dof_offset);
+        for (int k = 0; k < 3; ++k) dofs.push_back(sk.links()[upper].dof_offset + k);
+        dofs.push_back(sk.links()[lower].dof_offset);
         std::vector<std::pair<int, Eigen::Vector3d>> points = {
-            {lower, Eigen::Vector3d::Zero()}, {lower, LinkAxis(lower) * LinkLength(lower)}};
+            {lower, Eigen::Vector3d::Zero()}, {lower, sk.LinkAxis(lower) * sk.LinkLength(lower)}};
         std::vector<Eigen::Vector3d> targets = {middle, distal};
         if (foot) {
-          dofs.push_back(links()[ft[s]].dof_offset);
-          points.emplace_back(ft[s], LinkAxis(ft[s]) * LinkLength(ft[s]));
-          targets.push_back(distal + j.toe_dir[s] * LinkLength(ft[s]));
+          dofs.push_back(sk.links()[ft[s]].dof_offset);
+          points.emplace_back(ft[s], sk.LinkAxis(ft[s]) * sk.LinkLength(ft[s]));
+          targets.push_back(distal + j.toe_dir[s] * sk.LinkLength(ft[s]));
         }
-        RefineLimb(dofs, points, targets, &x);
+        RefineLimb(sk, dofs, points, targets, &x);
       }
     }
     return x;
@@ -532,8 +637,12 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
 
   bool mesh_default_pose_ = false;
   State x_rest_;
-  std::vector<Eigen::Isometry3d> rest_inverse_;  // T_link(X_rest)^-1
-  SkinnedMesh link_skin_;  // bones = links, weights merged per link, vertex_link = labels
+  // Skinning groups (bones of one link with one shift): the link, the shift q_b - head_b and
+  // T_link(X_rest)^-1 * T(shift); group g poses as T_link(x) * group_from_rest_[g].
+  std::vector<int> group_link_;
+  std::vector<Eigen::Vector3d> group_shift_;
+  std::vector<Eigen::Isometry3d> group_from_rest_;
+  SkinnedMesh link_skin_;  // bones = groups, weights merged per group, vertex_link = labels
   Mesh rest_;
 };
 
