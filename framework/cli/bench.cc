@@ -75,7 +75,8 @@ int Bench(const std::vector<std::string>& args) {
     const Json& m = run.manifest;
     const std::string seq_dir = EnsureDataset(m, *registry, true);
     SequenceReader seq(seq_dir);
-    auto model = registry->CreateModel(m["model"]["type"], ConfigNode(Options(m["model"]), "/model/options"), "/model/type");
+    const Json model_options = SubjectModelOptions(Options(m["model"]), seq);
+    auto model = registry->CreateModel(m["model"]["type"], ConfigNode(model_options, "/model/options"), "/model/type");
     auto lik = registry->CreateLikelihood(m["likelihood"]["type"], ConfigNode(Options(m["likelihood"]), "/likelihood/options"), "/likelihood/type");
     std::vector<std::shared_ptr<SearchStage>> stages;
     std::int64_t samples = 0;

@@ -124,6 +124,20 @@ const Json& OptionsOf(const Json& block) {
 
 }  // namespace
 
+// A sequence made from motion capture carries the subject's measurements (limb lengths fitted
+// once per sequence, as HumanEva gives subject measurements): they become the body model's
+// dimensions unless the manifest sets them itself.
+Json SubjectModelOptions(const Json& options, const SequenceReader& seq) {
+  Json out = options;
+  const Json& extra = seq.header().extra;
+  if (extra.is_object() && extra.contains("subject_dimensions")) {
+    for (auto it = extra["subject_dimensions"].begin(); it != extra["subject_dimensions"].end(); ++it) {
+      if (!out.contains(it.key())) out[it.key()] = it.value();
+    }
+  }
+  return out;
+}
+
 Json BuildInfo() {
   char host[256] = "unknown";
   gethostname(host, sizeof(host) - 1);
@@ -376,20 +390,6 @@ void WriteOverlay(const std::string& path, const SequenceReader& seq, int frame,
   WriteFileAtomicWith(path, [&](const std::string& tmp) {
     if (!cv::imwrite(tmp, canvas)) throw std::runtime_error(path + ": cannot write image");
   });
-}
-
-// A sequence made from motion capture carries the subject's measurements (limb lengths fitted
-// once per sequence, as HumanEva gives subject measurements): they become the body model's
-// dimensions unless the manifest sets them itself.
-Json SubjectModelOptions(const Json& options, const SequenceReader& seq) {
-  Json out = options;
-  const Json& extra = seq.header().extra;
-  if (extra.is_object() && extra.contains("subject_dimensions")) {
-    for (auto it = extra["subject_dimensions"].begin(); it != extra["subject_dimensions"].end(); ++it) {
-      if (!out.contains(it.key())) out[it.key()] = it.value();
-    }
-  }
-  return out;
 }
 
 Json StateToJson(const State& x) {

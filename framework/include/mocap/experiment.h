@@ -54,6 +54,10 @@ std::string OutputDir(const Json& manifest, const ExperimentOptions& options);
 // folder holds no sequence made with the same synth options. Returns the sequence folder.
 std::string EnsureDataset(const Json& manifest, const PluginRegistry& registry, bool quiet);
 
+// The body model's options for a sequence: the manifest's, plus the subject's measurements that a
+// motion-capture sequence carries (extra.subject_dimensions) for keys the manifest does not set.
+Json SubjectModelOptions(const Json& options, const class SequenceReader& sequence);
+
 // The provenance block of result files: version, git commit, host, cpu.
 Json BuildInfo();
 
