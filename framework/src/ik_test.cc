@@ -14,17 +14,6 @@
 namespace mocap {
 namespace {
 
-// The skeleton without a surface: inverse kinematics needs only the endpoints.
-class BareSkeleton : public SkeletonBodyModel {
- public:
-  using SkeletonBodyModel::SkeletonBodyModel;
-  const Mesh& RestMesh() const override { return mesh_; }
-  void PoseMesh(const State&, Mesh* posed) const override { *posed = mesh_; }
-
- private:
-  Mesh mesh_;
-};
-
 // A random pose well inside the limits, with elbows and knees bent enough that the upper limbs'
 // twist is observable (a straight limb leaves it free, and no fit could recover it).
 State RandomPose(const BodyModel& model, std::mt19937* rng) {
@@ -54,7 +43,7 @@ TEST(Ik, FitStateRecoversARandomPoseFromAPerturbedStart) {
   for (bool ankles : {false, true}) {
     BodyDimensions d;
     d.ankles = ankles;
-    BareSkeleton model(d);
+    KinematicSkeleton model(d);
     for (int trial = 0; trial < 5; ++trial) {
       const State truth = RandomPose(model, &rng);
       const Endpoints target = model.ComputeEndpoints(truth);
@@ -79,7 +68,7 @@ TEST(Ik, FitStateRecoversARandomPoseFromAPerturbedStart) {
 
 TEST(Ik, FitStateKeepsJointLimitsAndSkipsMissingEndpoints) {
   BodyDimensions d;
-  BareSkeleton model(d);
+  KinematicSkeleton model(d);
   const State truth = model.DefaultPose();
   Endpoints target = model.ComputeEndpoints(truth);
   // A hyperextended right knee: the ankle 30 degrees in front of a vertical thigh needs a
@@ -112,7 +101,7 @@ TEST(Ik, FitDimensionsRecoversKnownDimensions) {
   truth.lower_arm_length = 250;
   truth.upper_leg_length = 450;
   truth.lower_leg_length = 410;
-  BareSkeleton model(truth);
+  KinematicSkeleton model(truth);
   std::mt19937 rng(3);
   std::vector<Endpoints> frames;
   for (int k = 0; k < 15; ++k) frames.push_back(model.ComputeEndpoints(RandomPose(model, &rng)));
@@ -136,7 +125,7 @@ TEST(Ik, FitDimensionsRecoversKnownDimensions) {
 }
 
 TEST(Ik, FitSequenceFollowsASyntheticMotionFromARoughGuess) {
-  BareSkeleton model{BodyDimensions()};
+  KinematicSkeleton model{BodyDimensions()};
   std::mt19937 rng(11);
   const State a = RandomPose(model, &rng);
   State b = RandomPose(model, &rng);
@@ -189,7 +178,7 @@ TEST(Ik, FitsTheCmuWalk) {
     frames.push_back(BvhEndpoints(clip, f, convention, map));
   }
   const BodyDimensions d = FitDimensions(frames, BodyDimensions());
-  BareSkeleton model(d);
+  KinematicSkeleton model(d);
   const std::vector<IkResult> results = FitSequence(model, frames, model.DefaultPose());
   double sum = 0, worst_rms = 0, worst = 0;
   for (const IkResult& r : results) {

@@ -7,14 +7,6 @@
 namespace mocap {
 namespace {
 
-class BareSkeleton : public SkeletonBodyModel {
- public:
-  BareSkeleton() : SkeletonBodyModel(BodyDimensions{}) {}
-  const Mesh& RestMesh() const override { return mesh_; }
-  void PoseMesh(const State&, Mesh*) const override {}
-  Mesh mesh_;
-};
-
 TEST(SolveBeta, HitsTheSurvivalRate) {
   std::mt19937_64 rng(1);
   std::exponential_distribution<double> e(1.0);
@@ -29,7 +21,7 @@ TEST(SolveBeta, HitsTheSurvivalRate) {
 }
 
 TEST(WeightedMean, AveragesRotationsAcrossTheWrap) {
-  BareSkeleton model;
+  KinematicSkeleton model(BodyDimensions{});
   // Two samples with yaws +179 and -179 degrees: their mean is 180, not 0.
   State a = model.DefaultPose(), b = a;
   a[3] = M_PI - 0.01745;

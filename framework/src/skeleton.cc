@@ -91,6 +91,7 @@ SkeletonBodyModel::SkeletonBodyModel(const BodyDimensions& d) : dims_(d) {
 }
 
 SkeletonBodyModel::~SkeletonBodyModel() = default;
+KinematicSkeleton::~KinematicSkeleton() = default;
 
 State SkeletonBodyModel::DefaultPose() const {
   State x = State::Zero(state_size_);

@@ -7,22 +7,13 @@
 namespace mocap {
 namespace {
 
-// The skeleton without a surface (the tests need only kinematics).
-class BareSkeleton : public SkeletonBodyModel {
- public:
-  using SkeletonBodyModel::SkeletonBodyModel;
-  const Mesh& RestMesh() const override { return mesh_; }
-  void PoseMesh(const State&, Mesh*) const override {}
-  Mesh mesh_;
-};
-
 TEST(SkeletonBodyModel, SizesOfBothModels) {
   BodyDimensions d;
-  BareSkeleton hei(d);
+  KinematicSkeleton hei(d);
   EXPECT_EQ(hei.links().size(), 10u);
   EXPECT_EQ(hei.StateSize(), 25);
   d.ankles = true;
-  BareSkeleton heii(d);
+  KinematicSkeleton heii(d);
   EXPECT_EQ(heii.links().size(), 12u);
   EXPECT_EQ(heii.StateSize(), 27);
   for (size_t i = 1; i < heii.links().size(); ++i) EXPECT_LT(heii.links()[i].parent, static_cast<int>(i));
@@ -30,7 +21,7 @@ TEST(SkeletonBodyModel, SizesOfBothModels) {
 
 TEST(SkeletonBodyModel, ForwardKinematicsOfKnownPoses) {
   BodyDimensions d;
-  BareSkeleton m(d);
+  KinematicSkeleton m(d);
   State x = State::Zero(25);
   x.head<3>() << 100, 200, 1000;
   Endpoints e = m.ComputeEndpoints(x);
@@ -62,7 +53,7 @@ TEST(SkeletonBodyModel, ForwardKinematicsOfKnownPoses) {
 
 TEST(SkeletonBodyModel, LimbLengthsAreRigid) {
   BodyDimensions d;
-  BareSkeleton m(d);
+  KinematicSkeleton m(d);
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> u(-3, 3);
   for (int k = 0; k < 20; ++k) {
@@ -77,7 +68,7 @@ TEST(SkeletonBodyModel, LimbLengthsAreRigid) {
 
 TEST(SkeletonBodyModel, ReflectIntoLimits) {
   BodyDimensions d;
-  BareSkeleton m(d);
+  KinematicSkeleton m(d);
   State x = State::Zero(25);
   const int elbow = m.links()[kLeftLowerArm].dof_offset;
   const int hip = m.links()[kLeftUpperLeg].dof_offset + 1;  // flexion in [-30, 120] degrees

@@ -38,14 +38,6 @@ std::string MakeHumanDir() {
                     "shared data folder to run this test)";                                  \
   }
 
-class BareSkeleton : public SkeletonBodyModel {
- public:
-  using SkeletonBodyModel::SkeletonBodyModel;
-  const Mesh& RestMesh() const override { return mesh_; }
-  void PoseMesh(const State&, Mesh*) const override {}
-  Mesh mesh_;
-};
-
 double SignedVolume(const Mesh& m) {
   double v = 0;
   for (const auto& t : m.triangles) {
@@ -257,7 +249,7 @@ TEST(SkinVertices, IdentityReproducesTheRestMeshExactly) {
   std::vector<SkinnedMesh> meshes;
   BodyDimensions d;
   d.ankles = true;
-  const BareSkeleton skeleton(d);
+  const KinematicSkeleton skeleton(d);
   meshes.push_back(GenerateSkinnedMesh(skeleton));
   const std::string dir = MakeHumanDir();
   if (!dir.empty()) meshes.push_back(LoadSkinnedMesh(dir + "/mesh.obj"));
@@ -276,7 +268,7 @@ TEST(SkinVertices, IdentityReproducesTheRestMeshExactly) {
 
 TEST(SkinVertices, BlendsTheBoneTransforms) {
   BodyDimensions d;
-  const BareSkeleton skeleton(d);
+  const KinematicSkeleton skeleton(d);
   const SkinnedMesh s = GenerateSkinnedMesh(skeleton);
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(-1, 1);
@@ -310,7 +302,7 @@ TEST(GenerateSkinnedMesh, ClosedOutwardTubesWithSmoothJointWeights) {
   for (bool ankles : {false, true}) {
     BodyDimensions d;
     d.ankles = ankles;
-    const BareSkeleton skeleton(d);
+    const KinematicSkeleton skeleton(d);
     const SkinnedMesh s = GenerateSkinnedMesh(skeleton);
     ASSERT_EQ(s.bones.size(), skeleton.links().size());
     for (size_t b = 0; b < s.bones.size(); ++b) {
@@ -366,7 +358,7 @@ TEST(GenerateSkinnedMesh, ClosedOutwardTubesWithSmoothJointWeights) {
     EXPECT_LT(box.min().z(), e(2, kLeftLowerLegDistal));
   }
   BodyDimensions d;
-  EXPECT_THROW(GenerateSkinnedMesh(BareSkeleton(d), 2), std::invalid_argument);
+  EXPECT_THROW(GenerateSkinnedMesh(KinematicSkeleton(d), 2), std::invalid_argument);
 }
 
 // `volume_tolerance`: the relative volume change allowed (clustering cuts corners: a coarse
@@ -399,7 +391,7 @@ void ExpectGoodDecimation(const SkinnedMesh& in, int target, double volume_toler
 TEST(Decimate, GeneratedMeshToAThousandTriangles) {
   BodyDimensions d;
   d.ankles = true;
-  ExpectGoodDecimation(GenerateSkinnedMesh(BareSkeleton(d)), 1000, 0.3);
+  ExpectGoodDecimation(GenerateSkinnedMesh(KinematicSkeleton(d)), 1000, 0.3);
 }
 
 TEST(Decimate, MakeHumanToAThousandTriangles) {

@@ -1290,16 +1290,6 @@ void RenderSequence(Scene& scene, const SynthOptions& options, const std::string
 
 // ---- Real motion capture: a BVH clip drives a skinned mesh -----------------------------------
 
-// The skeleton without a surface, for the inverse kinematics of the ground truth.
-class KinematicSkeleton final : public SkeletonBodyModel {
- public:
-  using SkeletonBodyModel::SkeletonBodyModel;
-  const Mesh& RestMesh() const override { return mesh_; }
-  void PoseMesh(const State&, Mesh*) const override {}
-
- private:
-  Mesh mesh_;
-};
 
 bool StartsWith(const std::string& s, const std::string& prefix) { return s.rfind(prefix, 0) == 0; }
 bool Contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }

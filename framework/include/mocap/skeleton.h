@@ -78,4 +78,17 @@ class SkeletonBodyModel : public BodyModel {
   int state_size_ = 0;
 };
 
+// The skeleton alone, without a surface: for kinematics (inverse kinematics of ground truth,
+// link names and joint positions before a surface exists). RestMesh is empty.
+class KinematicSkeleton final : public SkeletonBodyModel {
+ public:
+  explicit KinematicSkeleton(const BodyDimensions& dimensions) : SkeletonBodyModel(dimensions) {}
+  ~KinematicSkeleton() override;
+  const Mesh& RestMesh() const override { return mesh_; }
+  void PoseMesh(const State&, Mesh*) const override {}
+
+ private:
+  Mesh mesh_;
+};
+
 }  // namespace mocap

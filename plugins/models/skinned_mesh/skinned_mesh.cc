@@ -35,16 +35,6 @@ namespace {
 
 constexpr double kDeg = M_PI / 180.0;
 
-// The skeleton without a surface: link names and kinematics before the model exists.
-class BareSkeleton final : public SkeletonBodyModel {
- public:
-  using SkeletonBodyModel::SkeletonBodyModel;
-  const Mesh& RestMesh() const override { return mesh_; }
-  void PoseMesh(const State&, Mesh*) const override {}
-
- private:
-  Mesh mesh_;
-};
 
 // Many mesh bones map onto one tracking link. The built-in table covers the CMU names that
 // the MakeHuman "CMU compliant" rig uses (and CMU BVH files):
@@ -282,7 +272,7 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
       // The rest state's angles are fitted with the mesh's own dimensions: link directions do
       // not depend on lengths, so with other dimensions the same angles still point every link
       // along the mesh's bones (and with the fitted ones this is the old fit, bit for bit).
-      const BareSkeleton fitted(p.fitted);
+      const KinematicSkeleton fitted(p.fitted);
       x_rest_ = FitRestState(fitted, p.joints);
       if (!SameDimensions(p.dims, p.fitted)) {
         bone_shift = RetargetShifts(fitted, skin, bone_link, p.top_bone);
@@ -383,7 +373,7 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
     if (!bone_map.json().is_null() && !bone_map.json().is_object()) {
       bone_map.Fail("must be an object {bone name: link name}");
     }
-    const BareSkeleton bare(p.dims);
+    const KinematicSkeleton bare(p.dims);
     const std::vector<LinkInfo>& links = bare.links();
     auto link_index = [&](const std::string& name) { return bare.LinkIndex(name); };
 
