@@ -1366,7 +1366,12 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
   BvhFrameConvention conv;
   conv.unit_mm = mo.value("unit_mm", 1.0);
   const int first = mo.value("first_frame", 0);
-  const std::vector<double> clip_frames = ResampleFrames(clip, first, options.frames, options.fps);
+  std::vector<double> clip_frames;
+  try {
+    clip_frames = ResampleFrames(clip, first, options.frames, options.fps);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(file + ": " + e.what());
+  }
   if (clip_frames.empty() || clip_frames.back() > static_cast<double>(clip.frames.size() - 1)) {
     throw std::runtime_error(file + ": " + std::to_string(clip.frames.size()) + " frames at " +
                              std::to_string(clip.fps()) + " Hz cannot give " + std::to_string(options.frames) +

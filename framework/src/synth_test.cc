@@ -339,3 +339,80 @@ TEST(SynthTest, ShadowsOnlyDarkenTheFloorAroundThePerson) {
 
 }  // namespace
 }  // namespace mocap
+
+namespace mocap {
+namespace {
+
+// Real motion capture drives the rendered skinned body: every clip endpoint (the ground truth)
+// projects inside the rendered person, and the fitted ground-truth states reproduce the clip's
+// joints up to the model mismatch (rigid torso vs a bending spine).
+void CheckMocapSequence(const std::string& bvh, double unit_mm, const std::string& mesh_file) {
+  const auto model = MakeConeBody();
+  TempDir dir("mocap");
+  SynthOptions o = SmallOptions("walk");
+  o.frames = 4;
+  o.shadows = false;
+  o.mocap = {{"file", bvh}, {"unit_mm", unit_mm}, {"first_frame", 300}, {"ankles", true}};
+  if (!mesh_file.empty()) o.mesh = {{"file", mesh_file}};
+  Synthesize(*model, o, dir.Sub("seq"), nullptr);
+  SequenceReader reader(dir.Sub("seq"));
+  ASSERT_EQ(reader.states().size(), 4u);
+  EXPECT_EQ(reader.states()[0].size(), 27);
+  const nlohmann::json& extra = reader.header().extra;
+  ASSERT_TRUE(extra.contains("subject_dimensions"));
+  EXPECT_LT(extra["ik"]["rms_mm_mean"].get<double>(), 40.0);
+  const cv::Mat tolerance = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7));
+  for (int c = 0; c < 4; ++c) {
+    const cv::Mat background = reader.Background(c);
+    for (int f = 0; f < 4; ++f) {
+      SCOPED_TRACE("camera " + std::to_string(c) + ", frame " + std::to_string(f));
+      cv::Mat dilated, loose;
+      const cv::Mat mask = ForegroundMask(reader.Image(f, c), background);
+      cv::dilate(mask, dilated, tolerance);
+      // The clip's head-top end site may stand above a mesh head of other proportions (the mesh
+      // is scaled uniformly): 7 px of slack there (about 90 mm at this resolution).
+      cv::dilate(mask, loose, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(15, 15)));
+      EXPECT_GT(cv::countNonZero(dilated), 500);
+      for (int e = 0; e < kNumEndpoints; ++e) {
+        Eigen::Vector2d uv;
+        ASSERT_TRUE(reader.cameras()[c].Project(reader.endpoints()[f].col(e), &uv));
+        ASSERT_TRUE(reader.cameras()[c].Inside(uv)) << EndpointName(e);
+        EXPECT_NE((e == kHeadDistal ? loose : dilated).at<uint8_t>(static_cast<int>(std::lround(uv.y())),
+                                      static_cast<int>(std::lround(uv.x()))), 0)
+            << EndpointName(e);
+      }
+    }
+  }
+}
+
+const char* kBoxing = "/usr/share/assimp/models/BVH/Boxing_Toes.bvh";
+
+TEST(SynthMocap, BoxingClipDrivesAGeneratedSkinnedBody) {
+  if (!fs::exists(kBoxing)) GTEST_SKIP() << kBoxing << " not found (Debian package assimp-testmodels)";
+  CheckMocapSequence(kBoxing, 10.0, "");
+}
+
+TEST(SynthMocap, BoxingClipDrivesTheMakeHumanMesh) {
+  const std::string mesh = std::string(MOCAP_SOURCE_DIR) + "/../shared/data/makehuman-male/mesh.obj";
+  if (!fs::exists(kBoxing)) GTEST_SKIP() << kBoxing << " not found (Debian package assimp-testmodels)";
+  if (!fs::exists(mesh)) GTEST_SKIP() << mesh << " not found (shared test data absent)";
+  CheckMocapSequence(kBoxing, 10.0, mesh);
+}
+
+TEST(SynthMocap, ClipTooShortIsAClearError) {
+  if (!fs::exists(kBoxing)) GTEST_SKIP() << kBoxing << " not found";
+  const auto model = MakeConeBody();
+  TempDir dir("mocap_short");
+  SynthOptions o = SmallOptions("walk");
+  o.frames = 4;
+  o.mocap = {{"file", kBoxing}, {"unit_mm", 10.0}, {"first_frame", 3066}};
+  try {
+    Synthesize(*model, o, dir.Sub("seq"), nullptr);
+    FAIL() << "expected an error";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("Boxing_Toes.bvh"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace mocap
