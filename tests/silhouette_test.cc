@@ -18,16 +18,10 @@ namespace {
 class SilhouetteOnSyntheticFrame : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new std::string(std::string(MOCAP_BINARY_DIR) + "/test_output/silhouette_walk");
     registry_ = testing::BuildTreeRegistry().release();
     const Json empty = Json::object();
     model_ = registry_->CreateModel("cone_body", ConfigNode(empty, "/m"), "/t");
-    if (!std::filesystem::exists(*dir_ + "/sequence.json")) {
-      SynthOptions o;
-      o.frames = 2;
-      o.seed = 3;
-      Synthesize(*model_, o, *dir_, nullptr);
-    }
+    dir_ = new std::string(testing::SyntheticWalk("silhouette_walk", *model_));
   }
   static void TearDownTestSuite() {
     model_.reset();
@@ -39,16 +33,7 @@ class SilhouetteOnSyntheticFrame : public ::testing::Test {
     return registry_->CreateLikelihood("silhouette", ConfigNode(options, "/likelihood/options"),
                                        "/t");
   }
-  FrameInput Frame(const SequenceReader& seq, int f) {
-    FrameInput in;
-    in.frame = f;
-    in.cameras = seq.cameras();
-    for (size_t c = 0; c < seq.cameras().size(); ++c) {
-      in.images.push_back(seq.Image(f, static_cast<int>(c)));
-      in.backgrounds.push_back(seq.Background(static_cast<int>(c)));
-    }
-    return in;
-  }
+  FrameInput Frame(const SequenceReader& seq, int f) { return testing::FrameOf(seq, f); }
   // The error message of constructing with `options`, "" when it constructs.
   std::string ErrorOf(const Json& options) {
     try {

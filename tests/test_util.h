@@ -6,7 +6,11 @@
 #include <memory>
 #include <string>
 
+#include "mocap/body_model.h"
+#include "mocap/likelihood.h"
 #include "mocap/registry.h"
+#include "mocap/sequence.h"
+#include "mocap/synth.h"
 
 namespace mocap::testing {
 
@@ -29,6 +33,30 @@ inline std::string FreshDir(const std::string& name) {
 inline int Shell(const std::string& command, const std::string& log) {
   const int rc = std::system((command + " > " + log + " 2>&1").c_str());
   return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+// A 2-frame synthetic walk (4 cameras, 656x490) under the build tree, made once and reused.
+inline std::string SyntheticWalk(const std::string& name, const BodyModel& model, int seed = 3) {
+  const std::string dir = std::string(MOCAP_BINARY_DIR) + "/test_output/" + name;
+  if (!std::filesystem::exists(dir + "/sequence.json")) {
+    SynthOptions o;
+    o.frames = 2;
+    o.seed = seed;
+    Synthesize(model, o, dir, nullptr);
+  }
+  return dir;
+}
+
+// One frame of a sequence as a likelihood takes it.
+inline FrameInput FrameOf(const SequenceReader& seq, int f) {
+  FrameInput in;
+  in.frame = f;
+  in.cameras = seq.cameras();
+  for (size_t c = 0; c < seq.cameras().size(); ++c) {
+    in.images.push_back(seq.Image(f, static_cast<int>(c)));
+    in.backgrounds.push_back(seq.Background(static_cast<int>(c)));
+  }
+  return in;
 }
 
 }  // namespace mocap::testing

@@ -1,6 +1,8 @@
 #include "mocap/bvh.h"
 
 #include <gtest/gtest.h>
+
+#include "test_data.h"
 #include <unistd.h>
 
 #include <cstdlib>
@@ -30,22 +32,7 @@ class TempFile {
   std::string path_;
 };
 
-// The test data folder (../shared/data from the project root, data/README.md), found from
-// MOCAP_SHARED_DATA or from this source file's location; empty when absent.
-std::string SharedFile(const std::string& relative) {
-  std::vector<std::string> roots;
-  if (const char* env = std::getenv("MOCAP_SHARED_DATA")) roots.push_back(env);
-  const std::string here = __FILE__;  // <root>/framework/src/bvh_test.cc
-  const size_t cut = here.rfind("/framework/src/");
-  if (cut != std::string::npos) roots.push_back(here.substr(0, cut) + "/../shared/data");
-  roots.push_back("../shared/data");
-  roots.push_back("../../shared/data");
-  for (const std::string& root : roots) {
-    const std::string path = root + "/" + relative;
-    if (std::ifstream(path).good()) return path;
-  }
-  return "";
-}
+using testing::SharedFile;
 
 // The numbers of motion line `frame` (0-based), read without the parser under test.
 std::vector<double> MotionLine(const std::string& path, int frame) {

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "test_data.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -142,20 +144,7 @@ TEST(Ik, FitSequenceFollowsASyntheticMotionFromARoughGuess) {
   for (size_t k = 0; k < results.size(); ++k) EXPECT_LT(results[k].rms_mm, 1.0) << "frame " << k;
 }
 
-std::string SharedFile(const std::string& relative) {
-  std::vector<std::string> roots;
-  if (const char* env = std::getenv("MOCAP_SHARED_DATA")) roots.push_back(env);
-  const std::string here = __FILE__;  // <root>/framework/src/ik_test.cc
-  const size_t cut = here.rfind("/framework/src/");
-  if (cut != std::string::npos) roots.push_back(here.substr(0, cut) + "/../shared/data");
-  roots.push_back("../shared/data");
-  roots.push_back("../../shared/data");
-  for (const std::string& root : roots) {
-    const std::string path = root + "/" + relative;
-    if (std::ifstream(path).good()) return path;
-  }
-  return "";
-}
+using testing::SharedFile;
 
 // The real CMU walk (120 Hz) resampled to HumanEva's 60 Hz: one second from frame 1 (frame 0 is
 // the conversion's reference pose). The model cannot follow the clip's joints to a few mm: its
