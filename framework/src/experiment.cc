@@ -307,9 +307,11 @@ std::string EnsureDataset(const Json& manifest, const PluginRegistry& registry, 
   if (!ds.contains("synthesize")) return path;
   const Json& synth = ds["synthesize"];
   const std::string stamp = path + "/synth_request.json";
+  // The request and the generator's version: a folder made by an older synth is made again.
+  const Json request = {{"synthesize", synth}, {"synth_version", kSynthVersion}};
   if (fs::exists(path + "/sequence.json") && fs::exists(stamp)) {
     try {
-      if (Json::parse(ReadFile(stamp)) == synth) return path;  // made with the same request
+      if (Json::parse(ReadFile(stamp)) == request) return path;  // made with the same request
     } catch (const std::exception&) {
     }
   }
@@ -331,7 +333,7 @@ std::string EnsureDataset(const Json& manifest, const PluginRegistry& registry, 
       Log("  synth " + std::to_string(done) + "/" + std::to_string(total) + " frames");
     }
   });
-  WriteFileAtomic(stamp, synth.dump(2));
+  WriteFileAtomic(stamp, request.dump(2));
   return path;
 }
 

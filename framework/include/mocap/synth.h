@@ -19,6 +19,10 @@
 
 namespace mocap {
 
+// Bump whenever the pictures or ground truth that the same options produce change: a sequence
+// folder made by another version is then synthesized again instead of being reused.
+constexpr int kSynthVersion = 2;
+
 struct SynthOptions {
   int frames = 100;
   int cameras = 4;
