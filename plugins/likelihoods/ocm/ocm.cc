@@ -179,6 +179,10 @@ class OcmLikelihood final : public Likelihood {
     Mesh mesh;
     FragmentGrid grid;
     std::vector<float> d_obs, d_mod;
+    // Per-camera accumulators of the decomposition, reused across poses (no allocation per sample).
+    std::vector<double> mod_sum;
+    std::vector<int> mod_count;
+    Eigen::VectorXd d_obs_double;
   };
 
   void EvaluateOne(const State& x, int j, Scratch* s, CostBatch* out) const {
@@ -215,15 +219,18 @@ class OcmLikelihood final : public Likelihood {
       if (!options_.decompose) continue;
       // Eq. (6) with hard model labels (Eq. 10); a link without fragments gets the camera's mean
       // model->observation distance as a neutral second term.
-      std::vector<double> mod_sum(num_links_, 0.0);
-      std::vector<int> mod_count(num_links_, 0);
+      std::vector<double>& mod_sum = s->mod_sum;
+      std::vector<int>& mod_count = s->mod_count;
+      mod_sum.assign(num_links_, 0.0);
+      mod_count.assign(num_links_, 0);
       for (int k = 0; k < nm; ++k) {
         mod_sum[pi[k].link] += s->d_mod[k];
         ++mod_count[pi[k].link];
       }
-      const Eigen::Map<const Eigen::VectorXf> d_obs(s->d_obs.data(), no);
+      // Converted once per camera, not once per link.
+      s->d_obs_double = Eigen::Map<const Eigen::VectorXf>(s->d_obs.data(), no).cast<double>();
       for (int l = 0; l < num_links_; ++l) {
-        const double a = v.prior.weights.row(l).dot(d_obs.cast<double>());
+        const double a = v.prior.weights.row(l).dot(s->d_obs_double);
         const double b = mod_count[l] > 0 ? mod_sum[l] / mod_count[l] : mean_mod;
         out->link(j, l) += camera_weight_(l, c) * (a + b);  // Eq. (7)
       }
