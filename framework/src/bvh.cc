@@ -1,5 +1,6 @@
 #include "mocap/bvh.h"
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <cstdlib>
@@ -355,10 +356,13 @@ EndpointJointMap DefaultEndpointMap(const BvhClip& clip) {
   // is where the cgspeed conversion puts CMU's upperneck/head boundary) and Neck -> Head_End
   // 312 mm, which is what anthropometry gives from the suprasternal notch to the vertex (about
   // 18% of stature). Boxing_Toes: Neck is level with the collars, Head_End 280 mm above it.
-  static const Naming kCmu = {"Hips", "Neck",  "Head_End", "Arm", "ForeArm",
-                              "Hand", "UpLeg", "Leg",      "Foot"};
-  static const Naming kBoxing = {"Hips",  "Neck", "Head_End", "Shoulder", "Elbow",
-                                 "Wrist", "Hip",  "Knee",     "Ankle"};
+  // The pelvis is the midpoint of the two hip joints, not the root: CMU's "Hips" lies 76 mm
+  // behind the hip line, where no model with the pelvis on its torso axis can reach it (the IK
+  // fit left 44 mm rms there, and the tracker's error would have kept it).
+  static const Naming kCmu = {"LeftUpLeg+RightUpLeg", "Neck",  "Head_End", "Arm", "ForeArm",
+                              "Hand",                 "UpLeg", "Leg",      "Foot"};
+  static const Naming kBoxing = {"LeftHip+RightHip", "Neck", "Head_End", "Shoulder", "Elbow",
+                                 "Wrist",            "Hip",  "Knee",     "Ankle"};
   const Naming* naming = nullptr;
   if (clip.JointIndex("LeftUpLeg") >= 0) {
     naming = &kCmu;
@@ -394,24 +398,37 @@ EndpointJointMap DefaultEndpointMap(const BvhClip& clip) {
 
 Endpoints BvhEndpoints(const BvhClip& clip, double frame, const BvhFrameConvention& convention,
                        const EndpointJointMap& map) {
-  std::vector<int> joint(kNumEndpoints, -1);
-  for (const auto& [endpoint, name] : map) {
+  // Each endpoint is the mean of one or more joints ("LeftUpLeg+RightUpLeg").
+  std::vector<std::vector<int>> joints(kNumEndpoints);
+  for (const auto& [endpoint, names] : map) {
     int e = 0;
     while (e < kNumEndpoints && endpoint != EndpointName(e)) ++e;
     if (e == kNumEndpoints) {
       throw std::runtime_error("BvhEndpoints: '" + endpoint + "' is not a HumanEva endpoint name");
     }
-    joint[e] = clip.JointIndex(name);
-    if (joint[e] < 0) {
-      throw std::runtime_error("BvhEndpoints: the clip has no joint '" + name + "' (mapped to " +
-                               endpoint + ")");
+    size_t begin = 0;
+    while (begin <= names.size()) {
+      const size_t plus = std::min(names.find('+', begin), names.size());
+      const std::string name = names.substr(begin, plus - begin);
+      const int index = clip.JointIndex(name);
+      if (index < 0) {
+        throw std::runtime_error("BvhEndpoints: the clip has no joint '" + name + "' (mapped to " +
+                                 endpoint + ")");
+      }
+      joints[e].push_back(index);
+      begin = plus + 1;
     }
   }
   const auto global = BvhGlobalTransforms(clip, frame, convention);
   Endpoints e;
   for (int i = 0; i < kNumEndpoints; ++i) {
-    e.col(i) = joint[i] < 0 ? Eigen::Vector3d::Constant(std::nan(""))
-                            : Eigen::Vector3d(global[joint[i]].translation());
+    if (joints[i].empty()) {
+      e.col(i).setConstant(std::nan(""));
+      continue;
+    }
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    for (int j : joints[i]) sum += global[j].translation();
+    e.col(i) = sum / static_cast<double>(joints[i].size());
   }
   return e;
 }

@@ -147,13 +147,14 @@ TEST(Ik, FitSequenceFollowsASyntheticMotionFromARoughGuess) {
 using testing::SharedFile;
 
 // The real CMU walk (120 Hz) resampled to HumanEva's 60 Hz: one second from frame 1 (frame 0 is
-// the conversion's reference pose). The model cannot follow the clip's joints to a few mm: its
-// torso is one rigid body with the pelvis on the pelvis-neck axis above the middle of the hip
-// line, while the clip has a three-joint spine (the shoulders tilt against the hips) and its root
-// "Hips" 76 mm behind the hip joints. Measured (60 frames): rms 14.6 mm over all endpoints and
-// frames, worst frame 15.3 mm, largest endpoint error 49 mm; per endpoint the rms is 44 mm at
-// the pelvis, 15 at the neck, 10-22 at the shoulders and hips, 1-14 at the other limb endpoints,
-// 2.5 at the top of the head. The bounds below leave a margin over those numbers.
+// the conversion's reference pose). The limb endpoints follow the clip to a few mm; the torso
+// cannot: the model's torso is one rigid body, while the clip has a three-joint spine (the
+// shoulders tilt and turn against the hips). Measured (60 frames, pelvis = middle of the hip
+// joints): rms 7.2 mm over all endpoints and frames, worst frame 8.0 mm, largest endpoint error
+// 20.9 mm; per endpoint the rms is 11-14 mm at the neck and shoulders, 6-7.5 at the pelvis and
+// hips, 1.4-5.4 at the elbows, wrists, knees, ankles and the top of the head. (With the root
+// "Hips" as the pelvis, 76 mm behind the hip line, it was 14.6 mm rms and 44 at the pelvis.)
+// The bounds below leave a margin over those numbers.
 TEST(Ik, FitsTheCmuWalk) {
   const std::string path = SharedFile("cmu-walk/12_03_walk.bvh");
   if (path.empty()) {
@@ -176,15 +177,29 @@ TEST(Ik, FitsTheCmuWalk) {
     worst = std::max(worst, r.max_mm);
   }
   const double rms = std::sqrt(sum / results.size());
+  std::printf("IK residual rms per endpoint (mm):");
+  for (int e = 0; e < kNumEndpoints; ++e) {
+    double se = 0;
+    for (size_t k = 0; k < results.size(); ++k) {
+      se += (model.ComputeEndpoints(results[k].state).col(e) - frames[k].col(e)).squaredNorm();
+    }
+    const double rms_e = std::sqrt(se / results.size());
+    std::printf(" %s %.1f", EndpointName(e), rms_e);
+    const bool torso_joint = e == kTorsoProximal || e == kTorsoDistal || e == kHeadProximal ||
+                             e == kLeftUpperArmProximal || e == kRightUpperArmProximal ||
+                             e == kLeftUpperLegProximal || e == kRightUpperLegProximal;
+    EXPECT_LT(rms_e, torso_joint ? 17.0 : 7.0) << EndpointName(e);
+  }
+  std::printf("\n");
   std::printf(
       "CMU 12_03 walk, 60 frames at 60 Hz: torso %.0f head %.0f shoulders %.0f/%.0f "
       "hips %.0f/%.0f arms %.0f/%.0f legs %.0f/%.0f mm\n",
       d.torso_length, d.head_length, d.shoulder_half_width, d.shoulder_height, d.hip_half_width,
       d.hip_drop, d.upper_arm_length, d.lower_arm_length, d.upper_leg_length, d.lower_leg_length);
   std::printf("IK residual: rms %.2f mm (worst frame %.2f), max %.2f mm\n", rms, worst_rms, worst);
-  EXPECT_LT(rms, 18.0);
-  EXPECT_LT(worst_rms, 20.0);
-  EXPECT_LT(worst, 65.0);
+  EXPECT_LT(rms, 9.0);
+  EXPECT_LT(worst_rms, 10.0);
+  EXPECT_LT(worst, 30.0);
   // The fitted dimensions are the clip's: e.g. CMU's short forearm (LeftHand offset 150 mm).
   EXPECT_NEAR(d.lower_arm_length, 155, 5);
   EXPECT_NEAR(d.head_length, 308, 5);

@@ -72,7 +72,7 @@ std::vector<double> ResampleFrames(const BvhClip& clip, int first, int count, do
 // (EndpointName) to joint name. The default is chosen from the joint names present:
 //   endpoint                         CMU (LeftUpLeg present)   Boxing_Toes (LeftHip present)
 //   torsoProximal, headProximal      Neck (thorax)             Neck
-//   torsoDistal                      Hips (root, pelvis)       Hips
+//   torsoDistal (pelvis)             LeftUpLeg+RightUpLeg      LeftHip+RightHip
 //   headDistal                       Head_End (top of head)    Head_End
 //   upperArmProximal                 LeftArm (shoulder)        LeftShoulder
 //   upperArmDistal, lowerArmProximal LeftForeArm (elbow)       LeftElbow
@@ -81,11 +81,14 @@ std::vector<double> ResampleFrames(const BvhClip& clip, int first, int count, do
 //   upperLegDistal, lowerLegProximal LeftLeg (knee)            LeftKnee
 //   lowerLegDistal                   LeftFoot (ankle)          LeftAnkle
 // and the same with Right. Each segment's distal endpoint is the next one's proximal joint.
+// A value "A+B" is the mean of the joints' positions: the pelvis is the middle of the hip line
+// (CMU's root "Hips" lies 76 mm behind it, out of reach of a torso whose pelvis is on its axis).
 // Throws std::runtime_error for any other naming.
 using EndpointJointMap = std::map<std::string, std::string>;
 EndpointJointMap DefaultEndpointMap(const BvhClip& clip);
-// The 20 endpoints (mm, world) at a frame; endpoints absent from `map` are NaN. Throws naming a
-// mapped joint the clip lacks or a key that is no endpoint name.
+// The 20 endpoints (mm, world) at a frame; endpoints absent from `map` are NaN, "A+B" values the
+// mean of joints A and B. Throws naming a mapped joint the clip lacks or a key that is no
+// endpoint name.
 Endpoints BvhEndpoints(const BvhClip& clip, double frame, const BvhFrameConvention& convention,
                        const EndpointJointMap& map);
 

@@ -21,7 +21,7 @@ namespace mocap {
 
 // Bump whenever the pictures or ground truth that the same options produce change: a sequence
 // folder made by another version is then synthesized again instead of being reused.
-constexpr int kSynthVersion = 2;
+constexpr int kSynthVersion = 3;
 
 struct SynthOptions {
   int frames = 100;
@@ -43,7 +43,7 @@ struct SynthOptions {
   nlohmann::json model_config = {{"type", "cone_body"}, {"options", nlohmann::json::object()}};
   // Real motion capture instead of a procedural motion (key "mocap"; null: procedural):
   //   {"file": "clip.bvh", "unit_mm": 56.444, "first_frame": 0, "ankles": true,
-  //    "joint_map": {"<mesh bone>": "<clip joint>"}, "endpoint_map": {"<endpoint>": "<joint>"}}
+  //    "joint_map": {"<mesh bone>": "<clip joint>"}, "endpoint_map": {"<endpoint>": "<joint>" or "<joint>+<joint>" (their mean)}}
   // The clip is resampled to `fps`, drives every bone of the rendered skinned mesh, and gives the
   // ground-truth endpoints; the ground-truth states are fitted to them by inverse kinematics
   // (ik.h) with limb lengths fitted once per sequence (stored as extra.subject_dimensions).
