@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <sstream>
 
 #include "mocap/config.h"
 #include "mocap/io.h"
@@ -80,6 +81,24 @@ TEST_F(EndToEnd, ThreeFrameRunWritesTheOutputContract) {
   // Re-running skips the finished run.
   ASSERT_EQ(testing::Shell(kMocap + " run " + manifest + " --out " + dir + "/out" + kPlugins, dir + "/log2"), 0);
   EXPECT_NE(ReadFile(dir + "/log2").find("skipped"), std::string::npos);
+  // `mocap report` prints the tables and writes report.csv with this run's numbers.
+  ASSERT_EQ(testing::Shell(kMocap + " report " + dir + "/out", dir + "/report"), 0) << ReadFile(dir + "/report");
+  const std::string printed = ReadFile(dir + "/report");
+  EXPECT_NE(printed.find("Table 1 shape"), std::string::npos) << printed;
+  const auto csv = Lines(dir + "/out/report.csv");
+  ASSERT_EQ(csv.size(), 3u);  // header, the sequence's row, OVERALL
+  EXPECT_EQ(csv[0].rfind("sequence,config,runs,samples_per_frame,abs_mean_mm", 0), 0u);
+  std::vector<std::string> cells;
+  std::stringstream row(csv[1]);
+  for (std::string c; std::getline(row, c, ',');) cells.push_back(c);
+  ASSERT_EQ(cells.size(), 11u) << csv[1];
+  EXPECT_EQ(cells[0], "e2e_walk");
+  EXPECT_EQ(cells[2], "1");
+  EXPECT_EQ(cells[3], "120");
+  EXPECT_NEAR(std::stod(cells[4]), r["error_mm"]["mean"].get<double>(), 1e-3);
+  EXPECT_NEAR(std::stod(cells[6]), r["error_mm"]["std"].get<double>(), 1e-3);
+  EXPECT_NEAR(std::stod(cells[7]), r["relative_error_mm"]["mean"].get<double>(), 1e-3);
+  EXPECT_EQ(csv[2].rfind("OVERALL,", 0), 0u);
 }
 
 TEST_F(EndToEnd, SetChangesTheRunAndIsRecorded) {

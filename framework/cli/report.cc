@@ -5,6 +5,7 @@
 #include <iomanip>
 #include <iostream>
 #include <map>
+#include <sstream>
 
 #include "commands.h"
 #include "mocap/io.h"
@@ -38,7 +39,9 @@ int Report(const std::vector<std::string>& args) {
   if (!Parse(args, desc, pos, &vm,
              "usage: mocap report OUT\nPrints, per sequence and configuration, mean ± std over runs "
              "of the time-averaged error, the overall mean per configuration, and the mean "
-             "negative log likelihood (overall cost) per annealing layer."))
+             "negative log likelihood (overall cost) per annealing layer; then the paper's Table 1 "
+             "shape (sequences x configurations, absolute and relative error, mean ± std over "
+             "frames). Writes the grouped table to OUT/report.csv."))
     return 0;
   const std::string path = out + "/summary.json";
   Json summary;
@@ -126,6 +129,58 @@ int Report(const std::vector<std::string>& args) {
     }
     std::cout << "\n";
   }
+
+  // The paper's Table 1 shape: a row per sequence and error kind, a column per configuration,
+  // each cell the error's mean ± std over frames (averaged over runs when there are several).
+  std::cout << "\nTable 1 shape: error (mm), mean ± std over frames";
+  if (summary["runs"].size() > table.size() * config_order.size()) std::cout << " (mean over runs)";
+  std::cout << "; samples per frame:";
+  for (const auto& c : config_order) std::cout << " " << c << " " << overall.at(c).samples;
+  std::cout << "\n" << std::left << std::setw(26) << "sequence" << std::right;
+  for (const auto& c : config_order) std::cout << std::setw(18) << c.substr(0, 17);
+  std::cout << "\n";
+  auto cells = [&](const std::string& seq, const std::map<std::string, Group>& configs) {
+    for (const bool relative : {false, true}) {
+      std::cout << std::left << std::setw(26) << (seq + (relative ? "  rel" : "  abs"))
+                << std::right;
+      for (const auto& c : config_order) {
+        if (!configs.count(c)) {
+          std::cout << std::setw(18) << "-";
+          continue;
+        }
+        const Group& g = configs.at(c);
+        const ErrorStats mean = Summarize(relative ? g.rel : g.abs);
+        const ErrorStats frame_std = Summarize(relative ? g.rel_std : g.abs_std);
+        char buf[64];
+        std::snprintf(buf, sizeof(buf), "%.1f ± %.1f", mean.mean, frame_std.mean);
+        std::cout << std::setw(19) << buf;  // "±" is two bytes, one column
+      }
+      std::cout << "\n";
+    }
+  };
+  for (const auto& [seq, configs] : table) cells(seq, configs);
+  cells("OVERALL", overall);
+
+  // The same numbers for spreadsheets and plotting scripts.
+  std::ostringstream csv;
+  csv << "sequence,config,runs,samples_per_frame,abs_mean_mm,abs_std_over_runs_mm,"
+         "abs_std_over_frames_mm,rel_mean_mm,rel_std_over_runs_mm,rel_std_over_frames_mm,"
+         "seconds_per_frame\n";
+  csv << std::setprecision(6);
+  auto csv_row = [&](const std::string& seq, const std::string& c, const Group& g) {
+    const ErrorStats a = Summarize(g.abs), r = Summarize(g.rel);
+    csv << seq << ",\"" << c << "\"," << g.abs.size() << "," << g.samples << "," << a.mean << ","
+        << a.std << "," << Summarize(g.abs_std).mean << "," << r.mean << "," << r.std << ","
+        << Summarize(g.rel_std).mean << "," << Summarize(g.secs).mean << "\n";
+  };
+  for (const auto& [seq, configs] : table) {
+    for (const auto& c : config_order) {
+      if (configs.count(c)) csv_row(seq, c, configs.at(c));
+    }
+  }
+  for (const auto& c : config_order) csv_row("OVERALL", c, overall.at(c));
+  WriteFileAtomic(out + "/report.csv", csv.str());
+  std::cout << "\nwrote " << out << "/report.csv\n";
   return 0;
 }
 
