@@ -1156,6 +1156,7 @@ void ReadSynthOptions(ConfigReader* r, SynthOptions* o) {
     m.Double("unit_mm", 1.0, 1e-6, 1e6);
     m.Int("first_frame", 0, 0, 100000000);
     m.Bool("ankles", true);
+    m.Choice("head_top", "mesh", {"mesh", "clip"});
     for (const char* map : {"joint_map", "endpoint_map"}) {
       const ConfigNode n = m.Child(map);
       if (n.json().is_null()) continue;
@@ -1483,6 +1484,45 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
     if (posed->triangles.size() != rest_mesh.triangles.size()) *posed = rest_mesh;
     SkinVertices(mesh, m, posed);
   };
+  // The top of the head (headDistal) is the rendered head's, by the skinned_mesh model's rule:
+  // the head axis runs from the neck to the mean of the head vertices within 15 mm of the top
+  // (along the clip's neck -> Head_End direction), the length to the farthest vertex along it.
+  // The clip's Head_End is where the BVH conversion ended its head bone, which after the mesh's
+  // uniform scaling lies inside the rendered head (with the MakeHuman body 65-70 mm below its
+  // top on the CMU clips, 15 mm on Boxing_Toes); HumanEva's headDistal is the top of the
+  // subject's head, and the tracker sees the rendered head. "head_top": "clip" keeps Head_End.
+  double head_top_offset = 0;
+  const auto head_link = std::find(link_names.begin(), link_names.end(), "head") - link_names.begin();
+  if (mo.value("head_top", std::string("mesh")) == "mesh" && head_link < static_cast<long>(link_names.size())) {
+    Mesh posed;
+    std::vector<Eigen::Vector3d> head;
+    for (int f = 0; f < nf; ++f) {
+      pose(f, &posed);
+      const Eigen::Vector3d neck = endpoints[f].col(kHeadProximal), top = endpoints[f].col(kHeadDistal);
+      if (!neck.allFinite() || !top.allFinite()) continue;
+      head.clear();
+      for (size_t v = 0; v < posed.vertices.size(); ++v) {
+        if (posed.vertex_link[v] == head_link) head.push_back(posed.vertices[v].cast<double>() - neck);
+      }
+      if (head.empty()) continue;
+      const Eigen::Vector3d up = (top - neck).normalized();
+      double highest = -std::numeric_limits<double>::infinity();
+      for (const auto& p : head) highest = std::max(highest, p.dot(up));
+      Eigen::Vector3d cap = Eigen::Vector3d::Zero();
+      int count = 0;
+      for (const auto& p : head) {
+        if (p.dot(up) >= highest - 15.0) {
+          cap += p;
+          ++count;
+        }
+      }
+      const Eigen::Vector3d axis = (cap / count).normalized();
+      double length = 0;
+      for (const auto& p : head) length = std::max(length, p.dot(axis));
+      head_top_offset += (length - (top - neck).norm()) / nf;
+      endpoints[f].col(kHeadDistal) = neck + length * axis;
+    }
+  }
   // Ground-truth states: limb lengths fitted once per sequence, then inverse kinematics.
   BodyDimensions base;
   base.ankles = mo.value("ankles", true);
@@ -1509,6 +1549,7 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
       {"foot_length", dims.foot_length}, {"ankles", dims.ankles}};
   extra["ik"] = {{"rms_mm_mean", rms_mean}, {"max_mm", worst}};
   extra["mesh_scale"] = scale;
+  extra["head_top_offset_mm"] = head_top_offset;
   (void)model;
   RenderSequence(scene, options, out_dir, progress, pose, endpoints, states,
                  "mocap_" + std::filesystem::path(file).stem().string(), extra);

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "mocap/bvh.h"
 #include "mocap/sequence.h"
 #include "mocap/skeleton.h"
 
@@ -344,7 +345,7 @@ namespace mocap {
 namespace {
 
 // Real motion capture drives the rendered skinned body: every clip endpoint (the ground truth)
-// projects inside the rendered person, and the fitted ground-truth states reproduce the clip's
+// projects inside the rendered person, the top of the head on the rendered head's top, and the fitted ground-truth states reproduce the clip's
 // joints up to the model mismatch (rigid torso vs a bending spine).
 void CheckMocapSequence(const std::string& bvh, double unit_mm, const std::string& mesh_file) {
   const auto model = MakeConeBody();
@@ -369,17 +370,27 @@ void CheckMocapSequence(const std::string& bvh, double unit_mm, const std::strin
       cv::Mat dilated, loose;
       const cv::Mat mask = ForegroundMask(reader.Image(f, c), background);
       cv::dilate(mask, dilated, tolerance);
-      // The clip's head-top end site may stand above a mesh head of other proportions (the mesh
-      // is scaled uniformly): 7 px of slack there (about 90 mm at this resolution).
-      cv::dilate(mask, loose, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(15, 15)));
+      // The head top: 5 px of slack (about 50 mm here): dark hair before a dark background is
+      // partly lost to the background subtraction, and the top lies between the coarse mesh's
+      // vertices.
+      cv::dilate(mask, loose, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(11, 11)));
       EXPECT_GT(cv::countNonZero(dilated), 500);
+      auto inside = [](const cv::Mat& m, const Eigen::Vector2d& uv) {
+        const int x = static_cast<int>(std::lround(uv.x())), y = static_cast<int>(std::lround(uv.y()));
+        return x >= 0 && y >= 0 && x < m.cols && y < m.rows && m.at<uint8_t>(y, x) != 0;
+      };
+      Eigen::Vector2d neck;
+      ASSERT_TRUE(reader.cameras()[c].Project(reader.endpoints()[f].col(kHeadProximal), &neck));
       for (int e = 0; e < kNumEndpoints; ++e) {
         Eigen::Vector2d uv;
         ASSERT_TRUE(reader.cameras()[c].Project(reader.endpoints()[f].col(e), &uv));
         ASSERT_TRUE(reader.cameras()[c].Inside(uv)) << EndpointName(e);
-        EXPECT_NE((e == kHeadDistal ? loose : dilated).at<uint8_t>(static_cast<int>(std::lround(uv.y())),
-                                      static_cast<int>(std::lround(uv.x()))), 0)
-            << EndpointName(e);
+        EXPECT_TRUE(inside(e == kHeadDistal ? loose : dilated, uv)) << EndpointName(e);
+        if (e == kHeadDistal) {
+          // And on the rendered head's top, not inside the head: 3 px further out is background
+          // (the clip's Head_End lies 6-7 px inside the head on the CMU walk).
+          EXPECT_FALSE(inside(mask, uv + 3.0 * (uv - neck).normalized())) << "head top below the rendered head's";
+        }
       }
     }
   }
@@ -397,6 +408,13 @@ TEST(SynthMocap, BoxingClipDrivesTheMakeHumanMesh) {
   if (!fs::exists(kBoxing)) GTEST_SKIP() << kBoxing << " not found (Debian package assimp-testmodels)";
   if (!fs::exists(mesh)) GTEST_SKIP() << mesh << " not found (shared test data absent)";
   CheckMocapSequence(kBoxing, 10.0, mesh);
+}
+
+TEST(SynthMocap, CmuWalkDrivesTheMakeHumanMesh) {
+  const std::string mesh = std::string(MOCAP_SOURCE_DIR) + "/../shared/data/makehuman-male/mesh.obj";
+  const std::string walk = std::string(MOCAP_SOURCE_DIR) + "/../shared/data/cmu-walk/12_03_walk.bvh";
+  if (!fs::exists(mesh) || !fs::exists(walk)) GTEST_SKIP() << "shared test data absent";
+  CheckMocapSequence(walk, kCmuUnitMm, mesh);
 }
 
 TEST(SynthMocap, ClipTooShortIsAClearError) {

@@ -21,7 +21,7 @@ namespace mocap {
 
 // Bump whenever the pictures or ground truth that the same options produce change: a sequence
 // folder made by another version is then synthesized again instead of being reused.
-constexpr int kSynthVersion = 3;
+constexpr int kSynthVersion = 4;
 
 struct SynthOptions {
   int frames = 100;
@@ -42,11 +42,13 @@ struct SynthOptions {
   // The generating model, stored as the sequence header's "model" (read from key "model").
   nlohmann::json model_config = {{"type", "cone_body"}, {"options", nlohmann::json::object()}};
   // Real motion capture instead of a procedural motion (key "mocap"; null: procedural):
-  //   {"file": "clip.bvh", "unit_mm": 56.444, "first_frame": 0, "ankles": true,
+  //   {"file": "clip.bvh", "unit_mm": 56.444, "first_frame": 0, "ankles": true, "head_top": "mesh",
   //    "joint_map": {"<mesh bone>": "<clip joint>"}, "endpoint_map": {"<endpoint>": "<joint>" or "<joint>+<joint>" (their mean)}}
   // The clip is resampled to `fps`, drives every bone of the rendered skinned mesh, and gives the
   // ground-truth endpoints; the ground-truth states are fitted to them by inverse kinematics
   // (ik.h) with limb lengths fitted once per sequence (stored as extra.subject_dimensions).
+  // head_top "mesh": the top of the head is the rendered head's top (the clip's Head_End end
+  // site lies inside it); "clip": Head_End.
   nlohmann::json mocap;
   // The rendered surface for mocap sequences (key "mesh"): {"file": "mesh.obj", "unit_mm": 1000}
   // (skinned_mesh.h formats); null or no file: a generated skinned body.
