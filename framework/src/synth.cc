@@ -395,19 +395,21 @@ struct Room {
   std::vector<FloorStripe> stripes;
 };
 
-// Unit vector towards the (directional) light; also the direction the floor shadow is cast
-// along, so the body's shadow falls a metre or so from its feet.
-const Eigen::Vector3d& LightDirection() {
-  static const Eigen::Vector3d kLight = Eigen::Vector3d(0.35, -0.5, 1.0).normalized();
-  return kLight;
-}
-
-constexpr float kAmbient = 0.55f;
-constexpr float kDiffuse = 0.5f;
-
-float Lambert(const Eigen::Vector3d& normal) {
-  return kAmbient + kDiffuse * static_cast<float>(std::max(0.0, normal.dot(LightDirection())));
-}
+// The shade of a surface lit by the options' directional light (the direction is the unit
+// vector towards it; also the direction the floor shadow is cast along, so the body's shadow
+// falls a metre or so from its feet by default).
+struct Lighting {
+  explicit Lighting(const SynthOptions::Light& l)
+      : direction(l.direction.normalized()),
+        ambient(static_cast<float>(l.ambient)),
+        diffuse(static_cast<float>(l.diffuse)),
+        shadow(static_cast<float>(l.shadow)) {}
+  float Lambert(const Eigen::Vector3d& normal) const {
+    return ambient + diffuse * static_cast<float>(std::max(0.0, normal.dot(direction)));
+  }
+  Eigen::Vector3d direction;
+  float ambient, diffuse, shadow;
+};
 
 // The closest point of a box's footprint to the origin, mm.
 double FootprintDistance(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
@@ -707,7 +709,8 @@ struct BackgroundLayer {
 
 // Ray-casts every pixel. The cameras are distortion-free (SynthCameras), so a pixel's ray is
 // R^T ((u - cc) / fc, 1); with that (unnormalised) direction the ray parameter is the depth.
-BackgroundLayer RenderBackground(const Room& room, const Camera& cam, int camera_index) {
+BackgroundLayer RenderBackground(const Room& room, const Lighting& lighting, const Camera& cam,
+                                 int camera_index) {
   BackgroundLayer out;
   out.color.create(cam.height, cam.width, CV_32FC3);
   out.depth.create(cam.height, cam.width, CV_32F);
@@ -781,7 +784,7 @@ BackgroundLayer RenderBackground(const Room& room, const Camera& cam, int camera
         t = kInf;
       }
       // The ceiling is lit by the room, not by the (downward) light.
-      const float shade = surface == 5 && hit == nullptr ? 1.0f : Lambert(normal);
+      const float shade = surface == 5 && hit == nullptr ? 1.0f : lighting.Lambert(normal);
       color_row[u] = c * shade;
       depth_row[u] = static_cast<float>(t);
     }
@@ -975,6 +978,8 @@ void ScanTriangle(const ProjectedVertex& a, const ProjectedVertex& b, const Proj
 
 // Everything the frames share: cameras, their backgrounds, the body's look.
 struct Scene {
+  explicit Scene(const SynthOptions& options) : lighting(options.light) {}
+  Lighting lighting;
   std::vector<Camera> cameras;
   std::vector<BackgroundLayer> backgrounds;
   cv::Mat vignette;  // CV_32FC3, multiplies the linear image
@@ -1006,13 +1011,13 @@ void ApplyShadow(const Scene& scene, int camera, const Mesh& posed,
   cv::Mat soft;
   cv::GaussianBlur(mask(roi), soft, cv::Size(0, 0), sigma, sigma, cv::BORDER_CONSTANT);
   const cv::Mat& floor = scene.backgrounds[camera].floor;
-  constexpr float kDarkening = 0.3f;
+  const float darkening = scene.lighting.shadow;
   for (int y = 0; y < roi.height; ++y) {
     const float* s = soft.ptr<float>(y);
     const uint8_t* f = floor.ptr<uint8_t>(roi.y + y) + roi.x;
     cv::Vec3f* px = image->ptr<cv::Vec3f>(roi.y + y) + roi.x;
     for (int x = 0; x < roi.width; ++x) {
-      if (f[x] != 0 && s[x] > 0) px[x] *= 1.0f - kDarkening * std::min(1.0f, s[x]);
+      if (f[x] != 0 && s[x] > 0) px[x] *= 1.0f - darkening * std::min(1.0f, s[x]);
     }
   }
 }
@@ -1045,7 +1050,8 @@ void DrawBody(const Scene& scene, int camera, const Mesh& posed,
                                                         static_cast<float>(w2 * c.inv_z / inv_z));
                  });
   }
-  const Eigen::Vector3f light = LightDirection().cast<float>();
+  const Eigen::Vector3f light = scene.lighting.direction.cast<float>();
+  const float ambient = scene.lighting.ambient, diffuse = scene.lighting.diffuse;
   const BodyLook& look = scene.look;
   for (int y = box.y; y < box.y + box.height; ++y) {
     const int* face_row = face.ptr<int>(y);
@@ -1064,7 +1070,7 @@ void DrawBody(const Scene& scene, int camera, const Mesh& posed,
       Eigen::Vector3f n = b0 * normals[t[0]] + b1 * normals[t[1]] + b2 * normals[t[2]];
       const float norm = n.norm();
       if (norm > 0) n /= norm;
-      const float shade = kAmbient + kDiffuse * std::max(0.0f, n.dot(light));
+      const float shade = ambient + diffuse * std::max(0.0f, n.dot(light));
       out[x] = Albedo(look, link, local) * shade;
     }
   }
@@ -1137,6 +1143,24 @@ void ReadSynthOptions(ConfigReader* r, SynthOptions* o) {
   o->focal_px = r->Double("focal_px", o->focal_px, 0, 1e6);
   o->texture = r->Bool("texture", o->texture);
   o->shadows = r->Bool("shadows", o->shadows);
+  const ConfigNode light = r->Child("light");
+  if (!light.json().is_null()) {
+    ConfigReader l(light);
+    const SynthOptions::Light& d = o->light;
+    const std::vector<double> dir =
+        l.Doubles("direction", {d.direction.x(), d.direction.y(), d.direction.z()});
+    if (dir.size() != 3) throw ConfigError(light.ChildPointer("direction"), "must be 3 numbers [x, y, z]");
+    const Eigen::Vector3d v(dir[0], dir[1], dir[2]);
+    // The shadow is cast along the light onto the floor: the light must come from above.
+    if (!(v.norm() > 0) || v.z() < 0.1 * v.norm()) {
+      throw ConfigError(light.ChildPointer("direction"), "must point upwards (z > 0.1 |direction|), towards the light");
+    }
+    o->light.direction = v;
+    o->light.ambient = l.Double("ambient", d.ambient, 0, 2);
+    o->light.diffuse = l.Double("diffuse", d.diffuse, 0, 2);
+    o->light.shadow = l.Double("shadow", d.shadow, 0, 1);
+    l.Finish();
+  }
   const ConfigNode model = r->Child("model");
   if (!model.json().is_null()) {
     if (!model.json().is_object()) {
@@ -1192,6 +1216,11 @@ nlohmann::json SynthOptionsToJson(const SynthOptions& o) {
           {"focal_px", o.focal_px},
           {"texture", o.texture},
           {"shadows", o.shadows},
+          {"light",
+           {{"direction", {o.light.direction.x(), o.light.direction.y(), o.light.direction.z()}},
+            {"ambient", o.light.ambient},
+            {"diffuse", o.light.diffuse},
+            {"shadow", o.light.shadow}}},
           {"model", o.model_config},
           {"mocap", o.mocap},
           {"mesh", o.mesh}};
@@ -1243,7 +1272,7 @@ void RenderSequence(Scene& scene, const SynthOptions& options, const std::string
   scene.backgrounds.resize(num_cameras);
   std::vector<cv::Mat> background_images(num_cameras);
   tbb::parallel_for(0, num_cameras, [&](int c) {
-    scene.backgrounds[c] = RenderBackground(room, scene.cameras[c], c);
+    scene.backgrounds[c] = RenderBackground(room, scene.lighting, scene.cameras[c], c);
     // The empty scene gets its own noise, as a real background shot would.
     background_images[c] = FinishImage(
         scene.backgrounds[c].color, scene.vignette, options.noise_sigma,
@@ -1253,7 +1282,7 @@ void RenderSequence(Scene& scene, const SynthOptions& options, const std::string
 
   std::mutex progress_mutex;
   int done = 0;
-  const Eigen::Vector3f light = LightDirection().cast<float>();
+  const Eigen::Vector3f light = scene.lighting.direction.cast<float>();
   tbb::parallel_for(
       tbb::blocked_range<int>(0, options.frames, 1), [&](const tbb::blocked_range<int>& range) {
         Mesh posed;
@@ -1562,7 +1591,7 @@ void Synthesize(const BodyModel& model, const SynthOptions& options, const std::
   CheckOptions(options);
   const SkeletonLinks links = FindSkeletonLinks(model);
 
-  Scene scene;
+  Scene scene(options);
   scene.cameras = SynthCameras(options);
   std::vector<std::string> link_names;
   for (const LinkInfo& l : model.links()) link_names.push_back(l.name);

@@ -241,6 +241,7 @@ TEST(SynthTest, ReadsOptionsAndRoundTripsThroughJson) {
                   {"motion", "boxing"},
                   {"seed", 7},
                   {"texture", false},
+                  {"light", {{"direction", {0, -1, 1}}, {"ambient", 0.3}}},
                   {"model", {{"type", "cone_body"}, {"options", {{"ankles", true}}}}}};
   ConfigReader r(ConfigNode(j, "/synth"));
   SynthOptions o;
@@ -253,6 +254,9 @@ TEST(SynthTest, ReadsOptionsAndRoundTripsThroughJson) {
   EXPECT_TRUE(o.shadows);
   EXPECT_EQ(o.width, 656);
   EXPECT_EQ(o.model_config["options"]["ankles"], true);
+  EXPECT_EQ(o.light.direction, Eigen::Vector3d(0, -1, 1));
+  EXPECT_EQ(o.light.ambient, 0.3);
+  EXPECT_EQ(o.light.diffuse, SynthOptions().light.diffuse);
 
   const Json back = SynthOptionsToJson(o);
   ConfigReader r2(ConfigNode(back, "/synth"));
@@ -278,6 +282,10 @@ TEST(SynthTest, ReadsOptionsAndRoundTripsThroughJson) {
   EXPECT_EQ(error_pointer({{"model", 3}}), "/synth/model");
   EXPECT_EQ(error_pointer({{"model", {{"options", Json::object()}}}}), "/synth/model/type");
   EXPECT_EQ(error_pointer({{"colour", "red"}}), "/synth/colour");
+  EXPECT_EQ(error_pointer({{"light", {{"direction", {1, 0, 0}}}}}), "/synth/light/direction");
+  EXPECT_EQ(error_pointer({{"light", {{"direction", {1, 0}}}}}), "/synth/light/direction");
+  EXPECT_EQ(error_pointer({{"light", {{"shadow", 2}}}}), "/synth/light/shadow");
+  EXPECT_EQ(error_pointer({{"light", {{"colour", 1}}}}), "/synth/light/colour");
 }
 
 TEST(SynthTest, CamerasRingTheCaptureVolume) {
@@ -336,6 +344,43 @@ TEST(SynthTest, ShadowsOnlyDarkenTheFloorAroundThePerson) {
     EXPECT_EQ(cv::countNonZero(brighter > 0), 0);
   }
   EXPECT_GT(darker_total, 400);
+}
+
+// The light options reach the rendering: more ambient light brightens the empty room, a
+// stronger shadow darkens the floor more, and another direction casts the shadow elsewhere.
+TEST(SynthTest, LightingOptionsChangeTheShading) {
+  const auto model = MakeConeBody();
+  TempDir dir("light");
+  SynthOptions o = SmallOptions("walk");
+  o.frames = 1;
+  o.cameras = 2;
+  o.noise_sigma = 0;
+  auto render = [&](const std::string& name, const SynthOptions& options) {
+    Synthesize(*model, options, dir.Sub(name), {});
+    return SequenceReader(dir.Sub(name));
+  };
+  SynthOptions bright = o, strong = o, turned = o, flat = o;
+  bright.light.ambient = 0.8;
+  strong.light.shadow = 0.6;
+  turned.light.direction = Eigen::Vector3d(-0.5, 0.35, 1.0);
+  flat.shadows = false;
+  const SequenceReader base = render("base", o), b = render("bright", bright),
+                       s = render("strong", strong), t = render("turned", turned),
+                       none = render("flat", flat);
+  auto shadow = [&](const SequenceReader& r, int c) {  // pixels darkened by the shadow
+    cv::Mat a, d, sum;
+    r.Image(0, c).convertTo(a, CV_32FC3);
+    none.Image(0, c).convertTo(d, CV_32FC3);
+    cv::transform(d - a, sum, cv::Matx13f(1, 1, 1));
+    return cv::Mat(sum > 24);
+  };
+  for (int c = 0; c < 2; ++c) {
+    EXPECT_GT(cv::mean(b.Background(c))[1], cv::mean(base.Background(c))[1] + 10) << c;
+    EXPECT_GT(cv::countNonZero(shadow(s, c)), cv::countNonZero(shadow(base, c))) << c;
+    cv::Mat moved;
+    cv::bitwise_xor(shadow(t, c), shadow(base, c), moved);
+    EXPECT_GT(cv::countNonZero(moved), 100) << c;
+  }
 }
 
 }  // namespace

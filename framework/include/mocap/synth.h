@@ -39,6 +39,15 @@ struct SynthOptions {
   double focal_px = 0;  // 0: 620 px scaled with the width (620 at 656 px)
   bool texture = true;  // procedural cloth texture (false: flat clothing colours)
   bool shadows = true;  // soft shadow of the body on the floor
+  // Lighting (key "light": {"direction": [x, y, z], "ambient": a, "diffuse": d, "shadow": s}):
+  // one directional light, shade = ambient + diffuse * max(0, n . light) on the body and the
+  // room; the body's shadow is cast along it onto the floor and darkens it by `shadow` (0..1).
+  struct Light {
+    Eigen::Vector3d direction{0.35, -0.5, 1.0};  // towards the light, world; normalised on use; z > 0
+    double ambient = 0.55;
+    double diffuse = 0.5;
+    double shadow = 0.3;
+  } light;
   // The generating model, stored as the sequence header's "model" (read from key "model").
   nlohmann::json model_config = {{"type", "cone_body"}, {"options", nlohmann::json::object()}};
   // Real motion capture instead of a procedural motion (key "mocap"; null: procedural):
