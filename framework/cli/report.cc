@@ -63,6 +63,10 @@ int Report(const std::vector<std::string>& args) {
     }
     std::sort(files.begin(), files.end());
     for (const auto& f : files) summary["runs"].push_back(Json::parse(ReadFile(f)));
+    // In grid order, as summary.json has them (runs written before "index" existed go last).
+    std::stable_sort(summary["runs"].begin(), summary["runs"].end(), [](const Json& a, const Json& b) {
+      return a.value("index", 1 << 30) < b.value("index", 1 << 30);
+    });
     if (summary["runs"].empty()) throw std::runtime_error(out + ": no finished runs (no summary.json, no */run.json)");
   }
   // The configuration without the sequence axis: runs are grouped by (sequence, config).

@@ -259,6 +259,7 @@ std::vector<RunSpec> ExpandRuns(const Json& manifest) {
                         (top.repeats > 1 ? "_r" + std::to_string(r) : ""));
       s.manifest = m;
       s.manifest["seed"] = s.seed;
+      s.index = static_cast<int>(runs.size());
       runs.push_back(s);
     }
     // Next grid point (odometer order: the last axis moves fastest).
@@ -551,6 +552,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   Json summary = {{"name", run.name},
                   {"config", run.config},
                   {"repeat", run.repeat},
+                  {"index", run.index},
                   {"sequence", seq_dir},
                   {"model", ManifestType(m, "model")},
                   {"likelihood", ManifestType(m, "likelihood")},

@@ -35,6 +35,7 @@ TEST(ExpandRuns, CartesianProductTimesRepeats) {
   EXPECT_EQ(last.manifest["search"][0]["type"], "hd_isa");
   EXPECT_EQ(last.manifest["search"][0]["options"]["particles"], 50);
   EXPECT_FALSE(last.manifest.contains("grid"));
+  for (size_t i = 0; i < runs.size(); ++i) EXPECT_EQ(runs[i].index, static_cast<int>(i));
 }
 
 TEST(ExpandRuns, ErrorsNameTheGridPath) {
