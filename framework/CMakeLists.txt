@@ -1,9 +1,12 @@
 # The framework library: interfaces (the plugin ABI) and the shared machinery.
-execute_process(COMMAND git rev-parse --short HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-                OUTPUT_VARIABLE MOCAP_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT MOCAP_GIT_COMMIT)
-  set(MOCAP_GIT_COMMIT unknown)
-endif()
+# The commit recorded in every result's provenance, read at build time (not at configure time,
+# which would go stale with every commit after it).
+set(MOCAP_GIT_HEADER ${CMAKE_CURRENT_BINARY_DIR}/generated/mocap_git_commit.h)
+add_custom_target(mocap_git_commit
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${CMAKE_SOURCE_DIR} -DOUTPUT=${MOCAP_GIT_HEADER}
+          -P ${CMAKE_SOURCE_DIR}/cmake/GitCommit.cmake
+  BYPRODUCTS ${MOCAP_GIT_HEADER}
+  COMMENT "Reading the git commit")
 
 add_library(mocap_framework SHARED
   src/body_model.cc
@@ -31,7 +34,8 @@ target_link_libraries(mocap_framework
   PUBLIC Eigen3::Eigen ${OpenCV_LIBS} nlohmann_json::nlohmann_json TBB::tbb
   PRIVATE mocap_flags Boost::filesystem Ceres::ceres assimp::assimp ${CMAKE_DL_LIBS} Threads::Threads)
 target_include_directories(mocap_framework PUBLIC ${OpenCV_INCLUDE_DIRS})
-target_compile_definitions(mocap_framework PRIVATE MOCAP_GIT_COMMIT="${MOCAP_GIT_COMMIT}")
+add_dependencies(mocap_framework mocap_git_commit)
+target_include_directories(mocap_framework PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 # The framework's symbols are the plugins' API: default visibility here only.
 set_target_properties(mocap_framework PROPERTIES CXX_VISIBILITY_PRESET default VISIBILITY_INLINES_HIDDEN OFF)
 

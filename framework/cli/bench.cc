@@ -126,7 +126,7 @@ int Bench(const std::vector<std::string>& args) {
       track += Seconds(t0);
       errors.push_back(AbsoluteError(reg.Apply(x), seq.endpoints()[f]));
     }
-    std::cout << std::fixed << std::setprecision(1) << "[" << (run.config.empty() ? run.name : run.config) << "] "
+    std::cout << std::fixed << std::setprecision(1) << "[" << run.name << "] "
               << m["model"]["type"].get<std::string>() << " + " << m["likelihood"]["type"].get<std::string>()
               << ", " << nc << " cameras " << seq.header().width << "x" << seq.header().height
               << ", " << model->RestMesh().triangles.size() << " triangles\n"

@@ -22,9 +22,7 @@
 #include "mocap/sequence.h"
 #include "mocap/synth.h"
 
-#ifndef MOCAP_GIT_COMMIT
-#define MOCAP_GIT_COMMIT "unknown"
-#endif
+#include "mocap_git_commit.h"  // generated at build time: MOCAP_GIT_COMMIT
 
 namespace mocap {
 
