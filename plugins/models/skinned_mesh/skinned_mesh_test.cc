@@ -554,6 +554,30 @@ TEST(SkinnedMeshPlugin, ColladaMeshGivesTheSameModelAndPosesStayOutward) {
   }
 }
 
+// The generated mesh (no shared data needed): its bones are named after the links, so every
+// vertex's label must be the link its dominant bone is named after, at rest and posed.
+TEST(SkinnedMeshPlugin, GeneratedMeshLabelsAreTheLinkOfTheDominantBone) {
+  for (bool ankles : {true, false}) {
+    const auto m = Create({{"ankles", ankles}});
+    const auto* skeleton = dynamic_cast<const SkeletonBodyModel*>(m.get());
+    ASSERT_NE(skeleton, nullptr);
+    const SkinnedMesh generated = GenerateSkinnedMesh(*skeleton);  // what the plugin generated
+    const Mesh& rest = m->RestMesh();
+    ASSERT_EQ(rest.vertex_link.size(), generated.mesh.vertices.size());
+    std::set<int> seen;
+    for (size_t v = 0; v < rest.vertex_link.size(); ++v) {
+      ASSERT_EQ(m->links()[rest.vertex_link[v]].name,
+                generated.bones[generated.mesh.vertex_link[v]].name)
+          << "vertex " << v;
+      seen.insert(rest.vertex_link[v]);
+    }
+    EXPECT_EQ(seen.size(), m->links().size());
+    Mesh posed;
+    m->PoseMesh(WalkPose(*m), &posed);
+    EXPECT_EQ(posed.vertex_link, rest.vertex_link);
+  }
+}
+
 TEST(SkinnedMeshPlugin, LabelsAreTheLinkOfTheDominantBone) {
   REQUIRE_MAKEHUMAN(path);
   const SkinnedMesh loaded = LoadSkinnedMesh(path);
