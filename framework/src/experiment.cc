@@ -305,14 +305,21 @@ std::string EnsureDataset(const Json& manifest, const PluginRegistry& registry, 
   const std::string path = ds["path"].get<std::string>();
   if (!ds.contains("synthesize")) return path;
   const Json& synth = ds["synthesize"];
-  const std::string stamp = path + "/synth_request.json";
   // The request and the generator's version: a folder made by an older synth is made again.
   const Json request = {{"synthesize", synth}, {"synth_version", kSynthVersion}};
-  if (fs::exists(path + "/sequence.json") && fs::exists(stamp)) {
+  auto made_by_request = [&request](const std::string& dir) {
+    if (!fs::exists(dir + "/sequence.json") || !fs::exists(dir + "/synth_request.json")) return false;
     try {
-      if (Json::parse(ReadFile(stamp)) == request) return path;  // made with the same request
+      return Json::parse(ReadFile(dir + "/synth_request.json")) == request;
     } catch (const std::exception&) {
+      return false;
     }
+  };
+  if (made_by_request(path)) return path;
+  // A folder that holds something other than a sequence is not ours to replace.
+  if (fs::is_directory(path) && !fs::is_empty(path) && !fs::exists(path + "/sequence.json") &&
+      !fs::exists(path + "/synth_request.json")) {
+    throw ConfigError("/dataset/path", path + " exists and holds no sequence; remove it or choose another path");
   }
   ConfigReader r(ConfigNode(synth, "/dataset/synthesize"));
   SynthOptions so;
@@ -326,13 +333,37 @@ std::string EnsureDataset(const Json& manifest, const PluginRegistry& registry, 
                                     "/dataset/synthesize/model/type");
   so.model_config = Json{{"type", type}, {"options", model_options}};
   if (!quiet) Log("synthesizing " + path + " (" + std::to_string(so.frames) + " frames, " + std::to_string(so.cameras) + " cameras)");
-  fs::remove(path + "/sequence.json");
-  Synthesize(*model, so, path, [&](int done, int total) {
-    if (!quiet && (done % 20 == 0 || done == total)) {
-      Log("  synth " + std::to_string(done) + "/" + std::to_string(total) + " frames");
-    }
-  });
-  WriteFileAtomic(stamp, request.dump(2));
+  // Into a sibling folder of this process, renamed into place when complete: an interrupted
+  // synthesis leaves no half-made sequence, and two processes that need the same dataset at
+  // once (parallel tests, two experiments) never read one that the other is still writing.
+  fs::path target = fs::path(path).lexically_normal();
+  if (!target.has_filename()) target = target.parent_path();
+  const fs::path partial =
+      target.parent_path() / ("." + target.filename().string() + ".partial" + std::to_string(::getpid()));
+  fs::remove_all(partial);
+  try {
+    Synthesize(*model, so, partial.string(), [&](int done, int total) {
+      if (!quiet && (done % 20 == 0 || done == total)) {
+        Log("  synth " + std::to_string(done) + "/" + std::to_string(total) + " frames");
+      }
+    });
+    WriteFileAtomic((partial / "synth_request.json").string(), request.dump(2));
+  } catch (...) {
+    fs::remove_all(partial);
+    throw;
+  }
+  if (made_by_request(path)) {  // another process finished the same sequence first
+    fs::remove_all(partial);
+    return path;
+  }
+  fs::remove_all(target);  // a stale sequence (other request or synth version)
+  std::error_code error;
+  fs::rename(partial, target, error);
+  if (error) {
+    fs::remove_all(partial);
+    if (made_by_request(path)) return path;
+    throw std::runtime_error(path + ": cannot move the synthesized sequence into place: " + error.message());
+  }
   return path;
 }
 

@@ -2,6 +2,7 @@
 
 #include <boost/dll/runtime_symbol_info.hpp>
 #include <boost/dll/shared_library.hpp>
+#include <dlfcn.h>
 #include <cstdlib>
 #include <filesystem>
 #include <sstream>
@@ -110,6 +111,12 @@ void PluginRegistry::AddLibrary(const std::string& file) {
     throw std::runtime_error("plugin \"" + std::string(info->name) + "\" (" + kind +
                              ") is defined twice: " + it->second->record.file + " and " + path);
   }
+  // Accepted plugins are never unmapped (RTLD_NODELETE on the handle Boost.DLL opened): a TBB
+  // worker can still be returning through a plugin's task code (parallel-loop templates are
+  // instantiated in the plugin) just after the loop has completed, and a registry destroyed at
+  // that moment, at the end of a test or a run, would unmap the code under it. Seen as rare
+  // segfaults at exit when both cores were busy. Each library stays until the process ends.
+  dlopen(path.c_str(), RTLD_LAZY | RTLD_LOCAL | RTLD_NOLOAD | RTLD_NODELETE);
   auto loaded = std::make_shared<Loaded>();
   loaded->library = lib;
   loaded->record = PluginRecord{kind, info->name, info->summary, info->options_help,

@@ -21,7 +21,8 @@ struct PluginRecord {
 };
 
 // Every object created through the registry holds a reference to its library, so it may outlive
-// the registry: the library is unloaded only after the last such object is gone.
+// the registry. Accepted plugin libraries are never unmapped before the process ends (worker
+// threads may still be leaving a plugin's parallel-loop code when its last object is destroyed).
 class PluginRegistry {
  public:
   PluginRegistry();
