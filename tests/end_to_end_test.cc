@@ -175,6 +175,11 @@ TEST_F(EndToEnd, BadInputGivesOneClearErrorAndNoOutput) {
   Json unknown = TinyManifest(Data());
   unknown["likelihood"]["type"] = "nope";
   expect_error(WriteManifest(dir, unknown), "/likelihood/type: unknown likelihood plugin \"nope\"");
+  // A dataset path that holds something else is not overwritten by the synthesis.
+  fs::create_directories(dir + "/notes");
+  { std::ofstream(dir + "/notes/keep.txt") << "mine"; }
+  expect_error(WriteManifest(dir, TinyManifest(dir + "/notes")), "/dataset/path: " + dir + "/notes exists and holds no sequence");
+  EXPECT_EQ(ReadFile(dir + "/notes/keep.txt"), "mine");
   // A copy of a real sequence with a calibration file removed, then with a truncated image.
   const std::string seq = dir + "/seq";
   ASSERT_EQ(testing::Shell(kMocap + " synth --frames 2 --out " + seq + kPlugins, dir + "/log"), 0) << ReadFile(dir + "/log");
