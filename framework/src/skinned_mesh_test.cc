@@ -10,6 +10,8 @@
 #include <map>
 #include <random>
 
+#include "test_data.h"
+
 namespace mocap {
 namespace {
 
@@ -18,17 +20,8 @@ namespace fs = std::filesystem;
 // shared/data/makehuman-male (README: read it from ../shared/data relative to the project
 // root; tests skip where it is absent). MOCAP_SHARED_DATA overrides the location.
 std::string MakeHumanDir() {
-  std::vector<std::string> candidates;
-  if (const char* env = std::getenv("MOCAP_SHARED_DATA")) candidates.push_back(env);
-#ifdef MOCAP_SOURCE_DIR
-  candidates.push_back(std::string(MOCAP_SOURCE_DIR) + "/../shared/data");
-#endif
-  candidates.push_back("../shared/data");
-  for (const std::string& c : candidates) {
-    const fs::path dir = fs::path(c) / "makehuman-male";
-    if (fs::exists(dir / "mesh.obj")) return dir.string();
-  }
-  return "";
+  const std::string mesh = testing::SharedFile("makehuman-male/mesh.obj");
+  return mesh.empty() ? "" : fs::path(mesh).parent_path().string();
 }
 
 #define REQUIRE_MAKEHUMAN(dir)                                                               \

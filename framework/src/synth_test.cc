@@ -14,6 +14,7 @@
 #include "mocap/bvh.h"
 #include "mocap/sequence.h"
 #include "mocap/skeleton.h"
+#include "test_data.h"
 
 // The cone body plugin is compiled into this test; this is its exported factory (plugin.h).
 extern "C" mocap::BodyModel* mocap_create_BodyModel(const mocap::ConfigNode& options);
@@ -449,16 +450,16 @@ TEST(SynthMocap, BoxingClipDrivesAGeneratedSkinnedBody) {
 }
 
 TEST(SynthMocap, BoxingClipDrivesTheMakeHumanMesh) {
-  const std::string mesh = std::string(MOCAP_SOURCE_DIR) + "/../shared/data/makehuman-male/mesh.obj";
+  const std::string mesh = testing::SharedFile("makehuman-male/mesh.obj");
   if (!fs::exists(kBoxing)) GTEST_SKIP() << kBoxing << " not found (Debian package assimp-testmodels)";
-  if (!fs::exists(mesh)) GTEST_SKIP() << mesh << " not found (shared test data absent)";
+  if (mesh.empty()) GTEST_SKIP() << "makehuman-male/mesh.obj not found (shared test data absent)";
   CheckMocapSequence(kBoxing, 10.0, mesh);
 }
 
 TEST(SynthMocap, CmuWalkDrivesTheMakeHumanMesh) {
-  const std::string mesh = std::string(MOCAP_SOURCE_DIR) + "/../shared/data/makehuman-male/mesh.obj";
-  const std::string walk = std::string(MOCAP_SOURCE_DIR) + "/../shared/data/cmu-walk/12_03_walk.bvh";
-  if (!fs::exists(mesh) || !fs::exists(walk)) GTEST_SKIP() << "shared test data absent";
+  const std::string mesh = testing::SharedFile("makehuman-male/mesh.obj");
+  const std::string walk = testing::SharedFile("cmu-walk/12_03_walk.bvh");
+  if (mesh.empty() || walk.empty()) GTEST_SKIP() << "shared test data absent";
   CheckMocapSequence(walk, kCmuUnitMm, mesh);
 }
 

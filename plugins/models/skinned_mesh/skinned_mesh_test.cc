@@ -21,6 +21,7 @@
 #include "mocap/plugin.h"
 #include "mocap/render.h"
 #include "mocap/skeleton.h"
+#include "test_data.h"
 
 extern "C" mocap::BodyModel* mocap_create_BodyModel(const mocap::ConfigNode&);
 extern "C" const mocap::PluginInfo* mocap_plugin_info();
@@ -34,19 +35,8 @@ std::unique_ptr<BodyModel> Create(const Json& options) {
   return std::unique_ptr<BodyModel>(mocap_create_BodyModel(ConfigNode(options, "/model")));
 }
 
-std::string MakeHumanMesh() {
-  std::vector<std::string> candidates;
-  if (const char* env = std::getenv("MOCAP_SHARED_DATA")) candidates.push_back(env);
-#ifdef MOCAP_SOURCE_DIR
-  candidates.push_back(std::string(MOCAP_SOURCE_DIR) + "/../shared/data");
-#endif
-  candidates.push_back("../shared/data");
-  for (const std::string& c : candidates) {
-    const fs::path p = fs::path(c) / "makehuman-male" / "mesh.obj";
-    if (fs::exists(p)) return p.string();
-  }
-  return "";
-}
+// The MakeHuman mesh of the shared test data; "" when absent (tests skip).
+std::string MakeHumanMesh() { return testing::SharedFile("makehuman-male/mesh.obj"); }
 
 #define REQUIRE_MAKEHUMAN(path)                                                              \
   const std::string path = MakeHumanMesh();                                                  \
