@@ -3,7 +3,6 @@
 
 #include <cstdlib>
 #include <filesystem>
-#include <unistd.h>
 #include <memory>
 #include <string>
 
@@ -40,22 +39,12 @@ inline int Shell(const std::string& command, const std::string& log) {
 inline std::string SyntheticWalk(const std::string& name, const BodyModel& model, int seed = 3) {
   const std::string dir = std::string(MOCAP_BINARY_DIR) + "/test_output/" + name;
   if (!std::filesystem::exists(dir + "/sequence.json")) {
-    // ctest runs tests in parallel processes: each synthesizes into its own folder and renames
-    // it into place, so no test reads a sequence another is still writing (the header is
-    // written before the images). The loser of the rename discards its copy.
+    // ctest runs tests in parallel processes: the sequence appears only when complete.
     SynthOptions o;
     o.frames = 2;
     o.seed = seed;
-    const std::string mine = dir + ".tmp" + std::to_string(::getpid());
-    std::filesystem::remove_all(mine);
-    Synthesize(model, o, mine, nullptr);
-    std::error_code error;
-    std::filesystem::rename(mine, dir, error);
-    if (error && !std::filesystem::exists(dir + "/sequence.json")) {
-      std::filesystem::remove_all(dir);  // a half-written folder of an interrupted older run
-      std::filesystem::rename(mine, dir, error);
-    }
-    if (error) std::filesystem::remove_all(mine);
+    SynthesizeInPlace(model, o, dir, nullptr, {},
+                      [&dir] { return std::filesystem::exists(dir + "/sequence.json"); });
   }
   return dir;
 }

@@ -333,37 +333,15 @@ std::string EnsureDataset(const Json& manifest, const PluginRegistry& registry, 
                                     "/dataset/synthesize/model/type");
   so.model_config = Json{{"type", type}, {"options", model_options}};
   if (!quiet) Log("synthesizing " + path + " (" + std::to_string(so.frames) + " frames, " + std::to_string(so.cameras) + " cameras)");
-  // Into a sibling folder of this process, renamed into place when complete: an interrupted
-  // synthesis leaves no half-made sequence, and two processes that need the same dataset at
-  // once (parallel tests, two experiments) never read one that the other is still writing.
-  fs::path target = fs::path(path).lexically_normal();
-  if (!target.has_filename()) target = target.parent_path();
-  const fs::path partial =
-      target.parent_path() / ("." + target.filename().string() + ".partial" + std::to_string(::getpid()));
-  fs::remove_all(partial);
-  try {
-    Synthesize(*model, so, partial.string(), [&](int done, int total) {
-      if (!quiet && (done % 20 == 0 || done == total)) {
-        Log("  synth " + std::to_string(done) + "/" + std::to_string(total) + " frames");
-      }
-    });
-    WriteFileAtomic((partial / "synth_request.json").string(), request.dump(2));
-  } catch (...) {
-    fs::remove_all(partial);
-    throw;
-  }
-  if (made_by_request(path)) {  // another process finished the same sequence first
-    fs::remove_all(partial);
-    return path;
-  }
-  fs::remove_all(target);  // a stale sequence (other request or synth version)
-  std::error_code error;
-  fs::rename(partial, target, error);
-  if (error) {
-    fs::remove_all(partial);
-    if (made_by_request(path)) return path;
-    throw std::runtime_error(path + ": cannot move the synthesized sequence into place: " + error.message());
-  }
+  SynthesizeInPlace(
+      *model, so, path,
+      [&](int done, int total) {
+        if (!quiet && (done % 20 == 0 || done == total)) {
+          Log("  synth " + std::to_string(done) + "/" + std::to_string(total) + " frames");
+        }
+      },
+      [&](const std::string& folder) { WriteFileAtomic(folder + "/synth_request.json", request.dump(2)); },
+      [&] { return made_by_request(path); });
   return path;
 }
 

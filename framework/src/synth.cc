@@ -6,6 +6,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <filesystem>
@@ -18,6 +19,7 @@
 #include <opencv2/imgproc.hpp>
 #include <random>
 #include <stdexcept>
+#include <system_error>
 #include <string>
 #include <vector>
 
@@ -1613,6 +1615,37 @@ void Synthesize(const BodyModel& model, const SynthOptions& options, const std::
   RenderSequence(scene, options, out_dir, progress,
                  [&model, &states](int f, Mesh* posed) { model.PoseMesh(states[f], posed); },
                  endpoints, states, "synth_" + options.motion, SynthOptionsToJson(options));
+}
+
+void SynthesizeInPlace(const BodyModel& model, const SynthOptions& options, const std::string& out_dir,
+                       const std::function<void(int done, int total)>& progress,
+                       const std::function<void(const std::string& folder)>& finish,
+                       const std::function<bool()>& made_meanwhile) {
+  namespace fs = std::filesystem;
+  fs::path target = fs::path(out_dir).lexically_normal();
+  if (!target.has_filename()) target = target.parent_path();  // "dir/" names dir
+  const fs::path partial =
+      target.parent_path() / ("." + target.filename().string() + ".partial" + std::to_string(::getpid()));
+  fs::remove_all(partial);
+  try {
+    Synthesize(model, options, partial.string(), progress);
+    if (finish) finish(partial.string());
+  } catch (...) {
+    fs::remove_all(partial);
+    throw;
+  }
+  if (made_meanwhile && made_meanwhile()) {
+    fs::remove_all(partial);
+    return;
+  }
+  fs::remove_all(target);  // the stale sequence this one replaces
+  std::error_code error;
+  fs::rename(partial, target, error);
+  if (error) {
+    fs::remove_all(partial);
+    if (made_meanwhile && made_meanwhile()) return;
+    throw std::runtime_error(out_dir + ": cannot move the synthesized sequence into place: " + error.message());
+  }
 }
 
 }  // namespace mocap

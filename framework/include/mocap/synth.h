@@ -86,4 +86,15 @@ State SynthMotionState(const SkeletonBodyModel& model, const std::string& motion
 void Synthesize(const BodyModel& model, const SynthOptions& options, const std::string& out_dir,
                 const std::function<void(int done, int total)>& progress);
 
+// Synthesize into a private sibling folder of `out_dir` and rename it into place when complete,
+// replacing whatever sequence was there: no reader (another process needing the same dataset,
+// parallel tests) ever sees a half-written sequence, and an interrupted synthesis leaves nothing.
+// `finish(folder)` (may be empty) adds files to the private folder before the rename. When
+// `made_meanwhile()` (may be empty) says another process completed `out_dir` in the meantime, the
+// private copy is discarded. Throws std::runtime_error naming `out_dir` if the rename fails.
+void SynthesizeInPlace(const BodyModel& model, const SynthOptions& options, const std::string& out_dir,
+                       const std::function<void(int done, int total)>& progress,
+                       const std::function<void(const std::string& folder)>& finish = {},
+                       const std::function<bool()>& made_meanwhile = {});
+
 }  // namespace mocap
