@@ -13,22 +13,28 @@ add_library(mocap_framework SHARED
   src/bvh.cc
   src/camera.cc
   src/config.cc
+  src/dataset.cc
   src/decomposition.cc
   src/edge_prior.cc
   src/experiment.cc
   src/ik.cc
   src/interfaces.cc
   src/io.cc
+  src/manifest.cc
   src/mesh.cc
   src/metric.cc
   src/observation.cc
+  src/overlay.cc
   src/particles.cc
+  src/prediction.cc
+  src/provenance.cc
   src/registry.cc
   src/render.cc
   src/sequence.cc
   src/skeleton.cc
   src/skinned_mesh.cc
-  src/synth.cc)
+  src/synth.cc
+  src/tracker.cc)
 target_include_directories(mocap_framework PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mocap_framework
   PUBLIC Eigen3::Eigen ${OpenCV_LIBS} nlohmann_json::nlohmann_json TBB::tbb

@@ -14,5 +14,6 @@ mocap_add_test(integration_tests SOURCES
   search_test.cc
   likelihood_test.cc
   silhouette_test.cc
+  check_test.cc
   end_to_end_test.cc)
 add_dependencies(integration_tests mocap_plugins mocap_broken_abi mocap_duplicate mocap)

@@ -30,7 +30,6 @@ class OcmOnSyntheticFrame : public ::testing::Test {
   std::shared_ptr<Likelihood> Make(const Json& options) {
     return registry_->CreateLikelihood("ocm", ConfigNode(options, "/likelihood/options"), "/t");
   }
-  FrameInput Frame(const SequenceReader& seq, int f) { return testing::FrameOf(seq, f); }
 
   static std::string* dir_;
   static PluginRegistry* registry_;
@@ -45,7 +44,7 @@ TEST_F(OcmOnSyntheticFrame, TruePoseCostsLessThanPerturbedPoses) {
   const State truth = seq.states()[1];
   for (const char* edges : {"SA", "S"}) {
     auto lik = Make({{"edges", edges}});
-    lik->PrepareFrame(Frame(seq, 1), *model_, seq.states()[0]);
+    testing::Prepare(*lik, seq, 1, *model_, seq.states()[0]);
     std::vector<State> poses = {truth};
     const auto& links = model_->links();
     // Translations of 40 mm, a global turn, and each joint bent by 0.3 rad (the middle Euler
@@ -72,7 +71,7 @@ TEST_F(OcmOnSyntheticFrame, TruePoseCostsLessThanPerturbedPoses) {
 TEST_F(OcmOnSyntheticFrame, MovingOneForearmChangesOnlyItsCost) {
   SequenceReader seq(*dir_);
   auto lik = Make(Json::object());
-  lik->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  testing::Prepare(*lik, seq, 0, *model_, seq.states()[0]);
   const State truth = seq.states()[0];
   State moved = truth;
   const int lla = model_->LinkIndex("left_lower_arm");
@@ -93,7 +92,7 @@ TEST_F(OcmOnSyntheticFrame, MovingOneForearmChangesOnlyItsCost) {
 TEST_F(OcmOnSyntheticFrame, CameraWeightsSumToOneAndFollowVisibility) {
   SequenceReader seq(*dir_);
   auto lik = Make(Json::object());
-  lik->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  testing::Prepare(*lik, seq, 0, *model_, seq.states()[0]);
   const int nc = static_cast<int>(seq.cameras().size());
   Eigen::MatrixXd pc(model_->links().size(), nc);
   for (int c = 0; c < nc; ++c) {
@@ -106,7 +105,7 @@ TEST_F(OcmOnSyntheticFrame, CameraWeightsSumToOneAndFollowVisibility) {
   for (int l = 0; l < pc.rows(); ++l) EXPECT_NEAR(pc.row(l).sum(), 1.0, 1e-9);
   // Uniform camera weights are the plain average.
   auto uniform = Make({{"camera_weights", "uniform"}});
-  uniform->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  testing::Prepare(*uniform, seq, 0, *model_, seq.states()[0]);
   EXPECT_NEAR(uniform->Observation(0).camera_weights[0], 1.0 / nc, 1e-12);
 }
 
@@ -119,8 +118,8 @@ TEST_F(OcmOnSyntheticFrame, OverallCostDoesNotDependOnThePrior) {
   bad_prior[0] += 150;
   bad_prior[model_->links()[model_->LinkIndex("left_upper_leg")].dof_offset + 1] += 0.6;
   auto a = Make(Json::object()), b = Make(Json::object());
-  a->PrepareFrame(Frame(seq, 1), *model_, truth);
-  b->PrepareFrame(Frame(seq, 1), *model_, bad_prior);
+  testing::Prepare(*a, seq, 1, *model_, truth);
+  testing::Prepare(*b, seq, 1, *model_, bad_prior);
   CostBatch ca, cb;
   a->Evaluate({truth, bad_prior}, &ca);
   b->Evaluate({truth, bad_prior}, &cb);
@@ -135,11 +134,11 @@ TEST_F(OcmOnSyntheticFrame, PreparingAnotherFrameFirstChangesNothing) {
   auto fresh = Make(Json::object()), used = Make(Json::object());
   State off = seq.states()[0];
   off[1] += 300;
-  used->PrepareFrame(Frame(seq, 0), *model_, off);
+  testing::Prepare(*used, seq, 0, *model_, off);
   CostBatch scratch;
   used->Evaluate(std::vector<State>(50, off), &scratch);
-  used->PrepareFrame(Frame(seq, 1), *model_, truth);
-  fresh->PrepareFrame(Frame(seq, 1), *model_, truth);
+  testing::Prepare(*used, seq, 1, *model_, truth);
+  testing::Prepare(*fresh, seq, 1, *model_, truth);
   CostBatch a, b;
   fresh->Evaluate({truth, off}, &a);
   used->Evaluate({truth, off}, &b);
@@ -150,7 +149,7 @@ TEST_F(OcmOnSyntheticFrame, PreparingAnotherFrameFirstChangesNothing) {
 TEST_F(OcmOnSyntheticFrame, ResultDoesNotDependOnBatchComposition) {
   SequenceReader seq(*dir_);
   auto lik = Make(Json::object());
-  lik->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  testing::Prepare(*lik, seq, 0, *model_, seq.states()[0]);
   std::vector<State> poses(64, seq.states()[0]);
   for (size_t j = 0; j < poses.size(); ++j) poses[j][0] += static_cast<double>(j);
   CostBatch all, one;

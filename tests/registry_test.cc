@@ -41,7 +41,10 @@ TEST(PluginRegistry, EveryPluginConstructsWithDefaults) {
     } else if (p.kind == "likelihood") {
       EXPECT_NE(registry->CreateLikelihood(p.name, node, "/type"), nullptr);
     } else {
-      EXPECT_GT(registry->CreateSearch(p.name, node, "/type")->SamplesPerFrame(), 0);
+      auto stage = registry->CreateSearch(p.name, node, "/type");
+      auto model = registry->CreateModel("cone_body", node, "/type");
+      stage->Configure(*model, {true, static_cast<int>(model->links().size())});
+      EXPECT_GT(stage->SamplesPerFrame(), 0);
     }
   }
 }

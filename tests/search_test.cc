@@ -1,5 +1,9 @@
-// The search plugins on synthetic costs with a known optimum.
+// The search plugins on synthetic costs with a known optimum, and the conformance suite that
+// every search plugin of the build passes.
 #include <gtest/gtest.h>
+
+#include <algorithm>
+#include <regex>
 
 #include "mocap/body_model.h"
 #include "mocap/decomposition.h"
@@ -14,9 +18,11 @@ namespace {
 // ((x_d - target_d) / scale_d)^2, total = mean over links. No images involved.
 class QuadraticLikelihood : public Likelihood {
  public:
-  QuadraticLikelihood(const BodyModel& model, State target) : model_(model), target_(std::move(target)) {}
-  void PrepareFrame(const FrameInput&, const BodyModel&, const State&) override {}
-  bool decomposable() const override { return true; }
+  QuadraticLikelihood(const BodyModel& model, State target, bool per_link = true)
+      : model_(model), target_(std::move(target)), per_link_(per_link) {}
+  void PrepareSequence(const SequenceInput&, const BodyModel&) override {}
+  void PrepareFrame(const FrameInput&, const State&) override {}
+  bool decomposable() const override { return per_link_; }
   ObservationView Observation(int) const override { return {}; }
   void Evaluate(const std::vector<State>& poses, CostBatch* out) const override {
     const auto& links = model_.links();
@@ -34,6 +40,7 @@ class QuadraticLikelihood : public Likelihood {
         out->total[j] += c / links.size();
       }
     }
+    if (!per_link_) out->link.resize(0, 0);
   }
   double Cost(const State& x) const {
     CostBatch b;
@@ -44,15 +51,25 @@ class QuadraticLikelihood : public Likelihood {
  private:
   const BodyModel& model_;
   State target_;
+  bool per_link_;
 };
+
+// A search stage as the tracker makes it: created, then configured with the model and the
+// likelihood's capabilities.
+std::shared_ptr<SearchStage> MakeStage(const PluginRegistry& registry, const std::string& type,
+                                       const Json& options, const BodyModel& model,
+                                       const Likelihood& likelihood) {
+  auto stage = registry.CreateSearch(type, ConfigNode(options, "/search/0/options"), "/search/0/type");
+  stage->Configure(model, {likelihood.decomposable(), static_cast<int>(model.links().size())});
+  return stage;
+}
 
 struct Fixture {
   std::unique_ptr<PluginRegistry> registry = testing::BuildTreeRegistry();
   std::shared_ptr<BodyModel> model;
   State target, start;
-  Fixture() {
-    const Json empty = Json::object();
-    model = registry->CreateModel("cone_body", ConfigNode(empty, "/model/options"), "/model/type");
+  explicit Fixture(const Json& model_options = Json::object()) {
+    model = registry->CreateModel("cone_body", ConfigNode(model_options, "/model/options"), "/model/type");
     target = model->DefaultPose();
     // A pose away from the limits; the start is off by 40 mm and 0.12 rad on every coordinate.
     for (int d = 3; d < target.size(); ++d) target[d] += 0.1 * ((d % 3) - 1);
@@ -65,15 +82,13 @@ struct Fixture {
   // The cost of `type`'s estimate, averaged over seeds.
   double MeanCost(const std::string& type, int layers, int particles, int seeds = 3) {
     const Json options = {{"layers", layers}, {"particles", particles}};
-    auto search = registry->CreateSearch(type, ConfigNode(options, "/options"), "/type");
     QuadraticLikelihood lik(*model, target);
+    auto search = MakeStage(*registry, type, options, *model, lik);
     double sum = 0;
     for (int s = 0; s < seeds; ++s) {
       SearchContext ctx(*model, lik, 100 + s);
       const State x = search->Run(start, ctx);
-      if (type != "partitioned") {
-        EXPECT_EQ(ctx.evaluations(), layers * particles);
-      }
+      EXPECT_EQ(ctx.evaluations(), search->SamplesPerFrame()) << type;
       sum += lik.Cost(x);
     }
     return sum / seeds;
@@ -89,7 +104,7 @@ TEST(AnnealingSearch, IsaFindsTheKnownOptimum) {
   // And the estimate itself is near the target: within 0.6 and 0.5 cost scales per coordinate
   // (30 mm, 0.05 rad), from a start 0.8 and 1.2 scales away.
   const Json options = {{"layers", 20}, {"particles", 200}};
-  auto isa = f.registry->CreateSearch("isa", ConfigNode(options, "/o"), "/t");
+  auto isa = MakeStage(*f.registry, "isa", options, *f.model, lik);
   SearchContext ctx(*f.model, lik, 7);
   const State x = isa->Run(f.start, ctx);
   for (int d = 0; d < x.size(); ++d) EXPECT_NEAR(x[d], f.target[d], d < 3 ? 30.0 : 0.05) << "coordinate " << d;
@@ -108,7 +123,7 @@ TEST(AnnealingSearch, SameSeedSameEstimate) {
   Fixture f;
   QuadraticLikelihood lik(*f.model, f.target);
   const Json options = {{"layers", 5}, {"particles", 40}};
-  auto hd = f.registry->CreateSearch("hd_isa", ConfigNode(options, "/o"), "/t");
+  auto hd = MakeStage(*f.registry, "hd_isa", options, *f.model, lik);
   SearchContext a(*f.model, lik, 9), b(*f.model, lik, 9), c(*f.model, lik, 10);
   const State xa = hd->Run(f.start, a), xb = hd->Run(f.start, b), xc = hd->Run(f.start, c);
   EXPECT_EQ(xa, xb);
@@ -137,12 +152,152 @@ TEST(CeresRefine, ConvergesOnASmoothCostFromANearbyStart) {
   Fixture f;
   QuadraticLikelihood lik(*f.model, f.target);
   const Json options = {{"iterations", 30}};
-  auto refine = f.registry->CreateSearch("ceres_refine", ConfigNode(options, "/o"), "/t");
+  auto refine = MakeStage(*f.registry, "ceres_refine", options, *f.model, lik);
   SearchContext ctx(*f.model, lik, 1);
   const State x = refine->Run(f.start, ctx);
   EXPECT_LT(lik.Cost(x), 0.01 * lik.Cost(f.start));
   EXPECT_GT(ctx.evaluations(), 0);
 }
+
+// ---- Conformance: every search plugin of the build ------------------------------------------
+
+// The search plugins of the build. A fixed list (test parameters are made before main, where
+// loading plugins is not safe); EverySearchPluginIsInTheSuite keeps it complete.
+const std::vector<std::string>& SearchPlugins() {
+  static const std::vector<std::string> names{"apf", "ceres_refine", "hd_apf", "hd_isa", "isa", "partitioned"};
+  return names;
+}
+
+TEST(SearchConformanceSuite, EverySearchPluginIsInTheSuite) {
+  std::vector<std::string> found;
+  const auto registry = testing::BuildTreeRegistry();
+  for (const auto& p : registry->plugins()) {
+    if (p.kind == "search") found.push_back(p.name);
+  }
+  std::sort(found.begin(), found.end());
+  EXPECT_EQ(found, SearchPlugins()) << "add new search plugins to SearchPlugins()";
+}
+
+// Local refinements report an upper bound of their evaluations (the line search may stop early);
+// sampling searches report exactly what they evaluate.
+bool ReportsABound(const std::string& type) { return type == "ceres_refine"; }
+
+// A budget that finds the optimum from the fixture's start (40 mm, 0.12 rad off everywhere):
+// the defaults, except one sweep of partitioned sampling (spread 20 mm, 0.03-0.05 rad) is too
+// little to walk that far.
+Json ConformanceOptions(const std::string& type) {
+  if (type == "partitioned") return {{"layers", 4}};
+  return Json::object();
+}
+
+class SearchConformance : public ::testing::TestWithParam<std::string> {};
+
+// On the 10-link and the 12-link body (with ankles), with the plugin's default options: the
+// estimate is much better than the start, and the evaluations made are the ones reported.
+TEST_P(SearchConformance, FindsTheKnownOptimumAndReportsItsEvaluations) {
+  for (const Json& model_options : {Json::object(), Json{{"ankles", true}}}) {
+    Fixture f(model_options);
+    QuadraticLikelihood lik(*f.model, f.target);
+    auto stage = MakeStage(*f.registry, GetParam(), ConformanceOptions(GetParam()), *f.model, lik);
+    SearchContext ctx(*f.model, lik, 5);
+    const State x = stage->Run(f.start, ctx);
+    EXPECT_EQ(x.size(), f.model->StateSize());
+    EXPECT_LT(lik.Cost(x), 0.5 * lik.Cost(f.start)) << model_options.dump();
+    if (ReportsABound(GetParam())) {
+      EXPECT_LE(ctx.evaluations(), stage->SamplesPerFrame()) << model_options.dump();
+      EXPECT_GT(ctx.evaluations(), 0);
+    } else {
+      EXPECT_EQ(ctx.evaluations(), stage->SamplesPerFrame()) << model_options.dump();
+    }
+  }
+}
+
+TEST_P(SearchConformance, SameSeedSameEstimate) {
+  Fixture f;
+  QuadraticLikelihood lik(*f.model, f.target);
+  auto stage = MakeStage(*f.registry, GetParam(), Json::object(), *f.model, lik);
+  SearchContext a(*f.model, lik, 21), b(*f.model, lik, 21);
+  EXPECT_EQ(stage->Run(f.start, a), stage->Run(f.start, b));
+}
+
+// A stage that weights subspaces by per-link costs refuses, at configuration, a likelihood that
+// has none; the others work with it.
+TEST_P(SearchConformance, RefusesALikelihoodWithoutPerLinkCostsOnlyWhenItNeedsThem) {
+  Fixture f;
+  QuadraticLikelihood plain(*f.model, f.target, /*per_link=*/false);
+  auto stage = f.registry->CreateSearch(GetParam(), ConfigNode(Json::object(), "/o"), "/t");
+  const bool needs_links = GetParam() == "hd_isa" || GetParam() == "hd_apf" || GetParam() == "partitioned";
+  bool refused = false;
+  try {
+    stage->Configure(*f.model, {false, static_cast<int>(f.model->links().size())});
+  } catch (const std::exception& e) {
+    refused = true;
+    EXPECT_NE(std::string(e.what()).find("per-link costs"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(refused, needs_links);
+  if (!refused) {
+    SearchContext ctx(*f.model, plain, 3);
+    EXPECT_LT(plain.Cost(stage->Run(f.start, ctx)), plain.Cost(f.start));
+  }
+}
+
+// The help's "key (default)" pairs are the defaults: setting each key to the value the help
+// names gives the same search as not setting it (same budget, same estimate for one seed).
+TEST_P(SearchConformance, HelpMatchesTheDefaults) {
+  Fixture f;
+  QuadraticLikelihood lik(*f.model, f.target);
+  const PluginRecord* record = f.registry->Find("search", GetParam());
+  ASSERT_NE(record, nullptr);
+  const Json small = {{"layers", 2}, {"particles", 12}};
+  auto budget = [&](Json o) {
+    if (GetParam() != "ceres_refine") o.update(small);
+    return o;
+  };
+  auto reference = MakeStage(*f.registry, GetParam(), budget(Json::object()), *f.model, lik);
+  SearchContext ctx_ref(*f.model, lik, 8);
+  const State expected = reference->Run(f.start, ctx_ref);
+  const std::regex pair(R"(([a-z_0-9]+) \(([^)]+)\))");
+  int checked = 0;
+  for (std::sregex_iterator it(record->options_help.begin(), record->options_help.end(), pair), end;
+       it != end; ++it) {
+    const std::string key = (*it)[1], text = (*it)[2];
+    if (small.contains(key) && GetParam() != "ceres_refine") continue;
+    Json value = Json::parse(text, nullptr, false);
+    if (value.is_discarded()) value = text;  // a bare word: a choice
+    Json options = budget(Json::object());
+    options[key] = value;
+    auto stage = MakeStage(*f.registry, GetParam(), options, *f.model, lik);
+    SearchContext ctx(*f.model, lik, 8);
+    EXPECT_EQ(stage->SamplesPerFrame(), reference->SamplesPerFrame()) << key << " = " << text;
+    EXPECT_EQ(stage->Run(f.start, ctx), expected) << key << " = " << text << " is not the default";
+    ++checked;
+  }
+  EXPECT_GT(checked, 0) << "no \"key (default)\" pairs in the help of " << GetParam();
+}
+
+// Options that do not apply to a variant are errors naming the key, not silent no-ops.
+TEST(AnnealingSearch, RefusesOptionsOfOtherVariants) {
+  auto registry = testing::BuildTreeRegistry();
+  auto error = [&](const std::string& type, const Json& options) -> std::string {
+    try {
+      registry->CreateSearch(type, ConfigNode(options, "/search/0/options"), "/search/0/type");
+    } catch (const ConfigError& e) {
+      return e.what();
+    }
+    return "";
+  };
+  EXPECT_EQ(error("hd_isa", {{"crossover", 0.5}}),
+            "/search/0/options/crossover: applies to apf only, not to hd_isa");
+  EXPECT_NE(error("isa", {{"crossover", 0.5}}), "");
+  EXPECT_EQ(error("apf", {{"crossover", 0.5}}), "");
+  EXPECT_EQ(error("isa", {{"beta", "shared"}}),
+            "/search/0/options/beta: applies to hd_isa and hd_apf only, not to isa");
+  EXPECT_NE(error("apf", {{"marginal", "chain"}}), "");
+  EXPECT_EQ(error("hd_apf", {{"augment_torso", false}}), "");
+}
+
+INSTANTIATE_TEST_SUITE_P(EverySearchPlugin, SearchConformance, ::testing::ValuesIn(SearchPlugins()),
+                         [](const auto& info) { return info.param; });
 
 TEST(Decomposition, MarginalCostsFollowTheKinematicChain) {
   Fixture f;

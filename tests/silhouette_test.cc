@@ -33,7 +33,6 @@ class SilhouetteOnSyntheticFrame : public ::testing::Test {
     return registry_->CreateLikelihood("silhouette", ConfigNode(options, "/likelihood/options"),
                                        "/t");
   }
-  FrameInput Frame(const SequenceReader& seq, int f) { return testing::FrameOf(seq, f); }
   // The error message of constructing with `options`, "" when it constructs.
   std::string ErrorOf(const Json& options) {
     try {
@@ -57,7 +56,7 @@ TEST_F(SilhouetteOnSyntheticFrame, TruePoseCostsLessThanPerturbedPoses) {
   const State truth = seq.states()[1];
   for (int scale_down : {4, 2}) {
     auto lik = Make({{"scale_down", scale_down}});
-    lik->PrepareFrame(Frame(seq, 1), *model_, seq.states()[0]);
+    testing::Prepare(*lik, seq, 1, *model_, seq.states()[0]);
     std::vector<State> poses = {truth};
     const auto& links = model_->links();
     // Translations of 40 mm, a global turn, and each joint bent by 0.3 rad (the middle Euler
@@ -92,7 +91,7 @@ TEST_F(SilhouetteOnSyntheticFrame, MovingOneForearmChangesOnlyItsCost) {
   // pixels in C1), so its cost hardly reacts and F's holes make the numbers noisy; the property
   // under test is the decomposition, so the forearm is made observable.
   auto lik = Make({{"foreground_threshold", 20}});
-  lik->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  testing::Prepare(*lik, seq, 0, *model_, seq.states()[0]);
   const State truth = seq.states()[0];
   State moved = truth;
   const int lla = model_->LinkIndex("left_lower_arm");
@@ -115,7 +114,7 @@ TEST_F(SilhouetteOnSyntheticFrame, MovingOneForearmChangesOnlyItsCost) {
 TEST_F(SilhouetteOnSyntheticFrame, CameraWeightsSumToOneAndFollowVisibility) {
   SequenceReader seq(*dir_);
   auto lik = Make(Json::object());
-  lik->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  testing::Prepare(*lik, seq, 0, *model_, seq.states()[0]);
   const int nc = static_cast<int>(seq.cameras().size());
   const int num_links = static_cast<int>(model_->links().size());
   Eigen::MatrixXd pc(num_links, nc);
@@ -138,7 +137,7 @@ TEST_F(SilhouetteOnSyntheticFrame, CameraWeightsSumToOneAndFollowVisibility) {
   for (int l = 0; l < pc.rows(); ++l) EXPECT_NEAR(pc.row(l).sum(), 1.0, 1e-9);
   // Uniform camera weights are the plain average.
   auto uniform = Make({{"camera_weights", "uniform"}});
-  uniform->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  testing::Prepare(*uniform, seq, 0, *model_, seq.states()[0]);
   EXPECT_NEAR(uniform->Observation(0).camera_weights[0], 1.0 / nc, 1e-12);
 }
 
@@ -151,8 +150,8 @@ TEST_F(SilhouetteOnSyntheticFrame, OverallCostDoesNotDependOnThePrior) {
   bad_prior[0] += 150;
   bad_prior[model_->links()[model_->LinkIndex("left_upper_leg")].dof_offset + 1] += 0.6;
   auto a = Make(Json::object()), b = Make(Json::object());
-  a->PrepareFrame(Frame(seq, 1), *model_, truth);
-  b->PrepareFrame(Frame(seq, 1), *model_, bad_prior);
+  testing::Prepare(*a, seq, 1, *model_, truth);
+  testing::Prepare(*b, seq, 1, *model_, bad_prior);
   CostBatch ca, cb;
   a->Evaluate({truth, bad_prior}, &ca);
   b->Evaluate({truth, bad_prior}, &cb);
@@ -167,8 +166,8 @@ TEST_F(SilhouetteOnSyntheticFrame, UndecomposedGivesTheSameOverallCost) {
   State off = truth;
   off[1] += 60;
   auto a = Make(Json::object()), b = Make({{"decompose", false}});
-  a->PrepareFrame(Frame(seq, 1), *model_, seq.states()[0]);
-  b->PrepareFrame(Frame(seq, 1), *model_, seq.states()[0]);
+  testing::Prepare(*a, seq, 1, *model_, seq.states()[0]);
+  testing::Prepare(*b, seq, 1, *model_, seq.states()[0]);
   EXPECT_TRUE(a->decomposable());
   EXPECT_FALSE(b->decomposable());
   CostBatch ca, cb;
@@ -186,11 +185,11 @@ TEST_F(SilhouetteOnSyntheticFrame, PreparingAnotherFrameFirstChangesNothing) {
   auto fresh = Make(Json::object()), used = Make(Json::object());
   State off = seq.states()[0];
   off[1] += 300;
-  used->PrepareFrame(Frame(seq, 0), *model_, off);
+  testing::Prepare(*used, seq, 0, *model_, off);
   CostBatch scratch;
   used->Evaluate(std::vector<State>(50, off), &scratch);
-  used->PrepareFrame(Frame(seq, 1), *model_, truth);
-  fresh->PrepareFrame(Frame(seq, 1), *model_, truth);
+  testing::Prepare(*used, seq, 1, *model_, truth);
+  testing::Prepare(*fresh, seq, 1, *model_, truth);
   CostBatch a, b;
   fresh->Evaluate({truth, off}, &a);
   used->Evaluate({truth, off}, &b);
@@ -201,7 +200,7 @@ TEST_F(SilhouetteOnSyntheticFrame, PreparingAnotherFrameFirstChangesNothing) {
 TEST_F(SilhouetteOnSyntheticFrame, ResultDoesNotDependOnBatchComposition) {
   SequenceReader seq(*dir_);
   auto lik = Make(Json::object());
-  lik->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  testing::Prepare(*lik, seq, 0, *model_, seq.states()[0]);
   std::vector<State> poses(64, seq.states()[0]);
   for (size_t j = 0; j < poses.size(); ++j) poses[j][0] += static_cast<double>(j);
   CostBatch all, one;
@@ -227,7 +226,7 @@ TEST_F(SilhouetteOnSyntheticFrame, BadOptionsNameTheirJsonPointer) {
 TEST_F(SilhouetteOnSyntheticFrame, EvaluatesAPoseInWellUnderAMillisecondPerCamera) {
   SequenceReader seq(*dir_);
   auto lik = Make(Json::object());
-  lik->PrepareFrame(Frame(seq, 0), *model_, seq.states()[0]);
+  testing::Prepare(*lik, seq, 0, *model_, seq.states()[0]);
   std::vector<State> poses(200, seq.states()[0]);
   for (size_t j = 0; j < poses.size(); ++j) poses[j][0] += static_cast<double>(j) * 0.5;
   CostBatch costs;

@@ -49,16 +49,20 @@ inline std::string SyntheticWalk(const std::string& name, const BodyModel& model
   return dir;
 }
 
-// One frame of a sequence as a likelihood takes it.
-inline FrameInput FrameOf(const SequenceReader& seq, int f) {
-  FrameInput in;
-  in.frame = f;
-  in.cameras = seq.cameras();
+// Prepares `likelihood` for frame `f` of `seq` as the tracker does: the sequence's cameras and
+// backgrounds, then the frame's images with `prior` as X-bar.
+inline void Prepare(Likelihood& likelihood, const SequenceReader& seq, int f, const BodyModel& model,
+                    const State& prior) {
+  SequenceInput sequence;
+  sequence.cameras = seq.cameras();
+  FrameInput frame;
+  frame.frame = f;
   for (size_t c = 0; c < seq.cameras().size(); ++c) {
-    in.images.push_back(seq.Image(f, static_cast<int>(c)));
-    in.backgrounds.push_back(seq.Background(static_cast<int>(c)));
+    sequence.backgrounds.push_back(seq.Background(static_cast<int>(c)));
+    frame.images.push_back(seq.Image(f, static_cast<int>(c)));
   }
-  return in;
+  likelihood.PrepareSequence(sequence, model);
+  likelihood.PrepareFrame(frame, prior);
 }
 
 }  // namespace mocap::testing

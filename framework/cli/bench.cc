@@ -12,6 +12,7 @@
 #include "mocap/metric.h"
 #include "mocap/search.h"
 #include "mocap/sequence.h"
+#include "mocap/tracker.h"
 
 namespace po = boost::program_options;
 namespace fs = std::filesystem;
@@ -21,12 +22,6 @@ namespace {
 
 double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-const Json& Options(const Json& block) {
-  static const Json* empty = new Json(Json::object());
-  auto it = block.find("options");
-  return it == block.end() ? *empty : *it;
 }
 
 }  // namespace
@@ -69,67 +64,70 @@ int Bench(const std::vector<std::string>& args) {
             << ")  host " << build["host"].get<std::string>() << "  cpu " << build["cpu"].get<std::string>()
             << "  threads " << (common.threads > 0 ? std::to_string(common.threads) : "all") << "\n";
   std::vector<RunSpec> runs = ExpandRuns(manifest);
+  ValidateRuns(runs, *registry);  // the same checks as mocap run, before any timing
   std::set<std::string> seen;
   for (const RunSpec& run : runs) {
     if (!seen.insert(run.config + "|" + run.manifest["dataset"]["path"].get<std::string>()).second) continue;
     const Json& m = run.manifest;
     const std::string seq_dir = EnsureDataset(m, *registry, true);
     SequenceReader seq(seq_dir);
-    const Json model_options = SubjectModelOptions(Options(m["model"]), seq);
-    auto model = registry->CreateModel(m["model"]["type"], ConfigNode(model_options, "/model/options"), "/model/type");
-    auto lik = registry->CreateLikelihood(m["likelihood"]["type"], ConfigNode(Options(m["likelihood"]), "/likelihood/options"), "/likelihood/type");
-    std::vector<std::shared_ptr<SearchStage>> stages;
-    std::int64_t samples = 0;
-    for (size_t i = 0; i < m["search"].size(); ++i) {
-      stages.push_back(registry->CreateSearch(m["search"][i]["type"], ConfigNode(Options(m["search"][i]), "/search/options"), "/search/type"));
-      samples += stages.back()->SamplesPerFrame();
-    }
+    // The one tracking loop (tracker.h), as mocap run builds it.
+    Tracker tracker(*registry, m, SubjectModelOptions(OptionsOf(m["model"]), seq), run.seed);
+    const BodyModel& model = tracker.model();
+    const FrameRange range = ResolveFrames(m, seq, frames);
+    if (!seq.has_ground_truth()) throw std::runtime_error(seq_dir + ": bench starts from the ground truth; there is none");
     const int nc = static_cast<int>(seq.cameras().size());
-    FrameInput input;
-    input.cameras = seq.cameras();
-    for (int c = 0; c < nc; ++c) input.backgrounds.push_back(seq.Background(c));
+    std::vector<cv::Mat> backgrounds, images;
+    for (int c = 0; c < nc; ++c) backgrounds.push_back(seq.Background(c));
+    tracker.StartSequence(seq.cameras(), backgrounds);
+    const State truth = seq.states()[range.first];
+    tracker.Start(truth, seq_dir + "/ground_truth/states.csv");
     auto load = [&](int f) {
-      input.frame = f;
-      input.images.clear();
-      for (int c = 0; c < nc; ++c) input.images.push_back(seq.Image(f, c));
+      images.clear();
+      for (int c = 0; c < nc; ++c) images.push_back(seq.Image(f, c));
     };
-    load(0);
-    const State truth = seq.states()[0];
+    // Frame preparation, then pose evaluation on that frame: batches around the prediction.
+    load(range.first);
     auto t0 = std::chrono::steady_clock::now();
-    lik->PrepareFrame(input, *model, truth);
+    const State predicted = tracker.PrepareFrame(range.first, images);
     const double prepare = Seconds(t0);
     std::mt19937_64 rng(1);
     std::normal_distribution<double> g(0.0, 0.05);
-    std::vector<State> batch(poses, truth);
+    std::vector<State> batch(poses, predicted);
     for (State& s : batch) {
       for (int d = 0; d < s.size(); ++d) s[d] += (d < 3 ? 600 : 1) * g(rng);
-      model->ReflectIntoLimits(&s);
+      model.ReflectIntoLimits(&s);
     }
     CostBatch costs;
-    lik->Evaluate(batch, &costs);  // warm-up (thread-local buffers)
+    tracker.likelihood().Evaluate(batch, &costs);  // warm-up (thread-local buffers)
     t0 = std::chrono::steady_clock::now();
     const int reps = 3;
-    for (int r = 0; r < reps; ++r) lik->Evaluate(batch, &costs);
+    for (int r = 0; r < reps; ++r) tracker.likelihood().Evaluate(batch, &costs);
     const double per_pose = Seconds(t0) / (reps * poses);
-    // Tracking: `frames` frames from the ground truth of frame 0, constant position.
-    SearchContext ctx(*model, *lik, run.seed);
-    State x = truth;
-    double track = 0;
+    // Tracking: the frame range from the ground truth of its first frame (the manifest's
+    // prediction); the first frame's preparation is the one timed above.
+    double track = prepare;
     std::vector<double> errors;
-    const int nf = std::min(frames, seq.header().frame_count);
-    const EndpointRegistration reg(*model, truth, seq.endpoints()[0]);
-    for (int f = 0; f < nf; ++f) {
-      load(f);
+    const int nf = range.count;
+    const EndpointRegistration reg(model, truth, seq.endpoints()[range.first]);
+    for (int f = range.first; f < range.first + nf; ++f) {
       t0 = std::chrono::steady_clock::now();
-      lik->PrepareFrame(input, *model, x);
-      for (auto& s : stages) x = s->Run(x, ctx);
+      State x;
+      if (f == range.first) {
+        x = tracker.Search().estimate;
+      } else {
+        load(f);
+        t0 = std::chrono::steady_clock::now();
+        x = tracker.Track(f, images).estimate;
+      }
       track += Seconds(t0);
       errors.push_back(AbsoluteError(reg.Apply(x), seq.endpoints()[f]));
     }
+    const std::int64_t samples = tracker.samples_per_frame();
     std::cout << std::fixed << std::setprecision(1) << "[" << run.name << "] "
               << m["model"]["type"].get<std::string>() << " + " << m["likelihood"]["type"].get<std::string>()
               << ", " << nc << " cameras " << seq.header().width << "x" << seq.header().height
-              << ", " << model->RestMesh().triangles.size() << " triangles\n"
+              << ", " << model.RestMesh().triangles.size() << " triangles\n"
               << "  prepare frame        " << std::setprecision(1) << prepare * 1e3 << " ms\n"
               << "  pose evaluation      " << std::setprecision(1) << per_pose * 1e6 / nc
               << " us per pose per camera (" << per_pose * 1e6 << " us per pose, batches of " << poses << ")\n"

@@ -7,5 +7,6 @@ namespace mocap {
 
 Likelihood::~Likelihood() = default;
 SearchStage::~SearchStage() = default;
+void SearchStage::Configure(const BodyModel&, const LikelihoodCapabilities&) {}
 
 }  // namespace mocap

@@ -8,6 +8,8 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
+#include <mutex>
 #include <sstream>
 #include <stdexcept>
 #include <system_error>
@@ -115,6 +117,12 @@ std::string ReadFile(const std::string& path) {
   out << in.rdbuf();
   if (in.bad()) Fail(path, "cannot read");
   return out.str();
+}
+
+void LogLine(const std::string& line) {
+  static std::mutex mutex;
+  std::lock_guard<std::mutex> lock(mutex);
+  std::cerr << line << std::endl;
 }
 
 }  // namespace mocap

@@ -12,6 +12,9 @@ void WriteFileAtomic(const std::string& path, const std::string& contents);
 // Same, but lets `write` produce the file at the temporary path (for cv::imwrite and the like).
 void WriteFileAtomicWith(const std::string& path,
                          const std::function<void(const std::string& tmp_path)>& write);
+// One line to stderr, whole even when several threads log at once (progress lines).
+void LogLine(const std::string& line);
+
 // Whole file as a string; throws std::runtime_error("PATH: cannot read") when missing.
 std::string ReadFile(const std::string& path);
 

@@ -11,12 +11,16 @@
 
 namespace mocap {
 
+// What is constant over a sequence.
+struct SequenceInput {
+  std::vector<Camera> cameras;
+  std::vector<cv::Mat> backgrounds;  // 8-bit BGR, one per camera: the empty scene
+};
+
 // One frame of a multi-view sequence as the likelihood sees it.
 struct FrameInput {
   int frame = 0;
-  std::vector<Camera> cameras;
-  std::vector<cv::Mat> images;       // 8-bit BGR, one per camera
-  std::vector<cv::Mat> backgrounds;  // 8-bit BGR, one per camera
+  std::vector<cv::Mat> images;  // 8-bit BGR, one per camera, in SequenceInput's order
 };
 
 // Costs (negative log likelihoods up to a constant) of a batch of N poses.
@@ -41,14 +45,16 @@ class Likelihood {
   Likelihood& operator=(const Likelihood&) = delete;
   virtual ~Likelihood();
 
+  // Keeps what is constant over a sequence (cameras, backgrounds) and the body model, which
+  // outlives the likelihood's use of it. Called once per sequence, before PrepareFrame.
+  virtual void PrepareSequence(const SequenceInput& sequence, const BodyModel& model) = 0;
   // Extracts the frame's observations and everything that depends only on the frame and on the
   // prior estimate `prior` (X-bar, the prediction; paper §3.4). Called once per frame.
-  virtual void PrepareFrame(const FrameInput& frame, const BodyModel& model,
-                            const State& prior) = 0;
+  virtual void PrepareFrame(const FrameInput& frame, const State& prior) = 0;
   // Scores `poses` (after PrepareFrame). Uses the cores it is given (TBB); the result does not
   // depend on the thread count. Fills both members of `out` when decomposable().
   virtual void Evaluate(const std::vector<State>& poses, CostBatch* out) const = 0;
-  // Whether Evaluate fills per-link costs.
+  // Whether Evaluate fills per-link costs (known from the options, before any frame).
   virtual bool decomposable() const = 0;
   // Features of camera `c` of the prepared frame.
   virtual ObservationView Observation(int c) const = 0;

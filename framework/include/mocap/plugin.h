@@ -11,7 +11,7 @@
 
 // Bump whenever an interface header (body_model.h, likelihood.h, search.h, config.h, types.h,
 // camera.h) changes in a way that alters layout or vtables.
-#define MOCAP_PLUGIN_ABI_VERSION 1
+#define MOCAP_PLUGIN_ABI_VERSION 2
 
 #define MOCAP_EXPORT __attribute__((visibility("default")))
 

@@ -43,6 +43,12 @@ class SearchContext {
   std::vector<double> layer_costs_;
 };
 
+// What a search stage may rely on, given to it before it is asked anything.
+struct LikelihoodCapabilities {
+  bool per_link_costs = false;  // CostBatch::link is filled (Likelihood::decomposable())
+  int links = 0;                // its columns: the body model's links
+};
+
 class SearchStage {
  public:
   SearchStage() = default;
@@ -50,9 +56,15 @@ class SearchStage {
   SearchStage& operator=(const SearchStage&) = delete;
   virtual ~SearchStage();
 
+  // Called once, before SamplesPerFrame and Run, with the body model the stage will search and
+  // what the likelihood offers. Throws (std::runtime_error, a one-line reason) when the stage
+  // cannot work with them, e.g. a decomposed search with a likelihood without per-link costs;
+  // `mocap check` reports it at the stage's JSON path. The default accepts everything.
+  virtual void Configure(const BodyModel& model, const LikelihoodCapabilities& capabilities);
   // Refines `start` (the prediction, or the previous stage's estimate) and returns the estimate.
   virtual State Run(const State& start, SearchContext& context) = 0;
-  // Evaluations one call makes (for samples_per_frame), independent of the data.
+  // Evaluations one Run makes, independent of the data (after Configure): exactly, for the
+  // sampling searches; an upper bound for a local refinement whose line search may stop early.
   virtual std::int64_t SamplesPerFrame() const = 0;
 };
 

@@ -119,10 +119,15 @@ class OcmLikelihood final : public Likelihood {
 
   bool decomposable() const override { return options_.decompose; }
 
-  void PrepareFrame(const FrameInput& frame, const BodyModel& model, const State& prior) override {
+  void PrepareSequence(const SequenceInput& sequence, const BodyModel& model) override {
     model_ = &model;
-    cameras_ = frame.cameras;
+    cameras_ = sequence.cameras;
+    backgrounds_ = sequence.backgrounds;
     num_links_ = static_cast<int>(model.links().size());
+  }
+
+  void PrepareFrame(const FrameInput& frame, const State& prior) override {
+    const BodyModel& model = *model_;
     const int nc = static_cast<int>(cameras_.size());
     views_.assign(nc, View{});
     // Features of each camera are independent: extract them in parallel (deterministic).
@@ -130,7 +135,7 @@ class OcmLikelihood final : public Likelihood {
     model.PoseMesh(prior, &prior_mesh);
     tbb::parallel_for(0, nc, [&](int c) {
       View& v = views_[c];
-      v.foreground = ExtractForeground(frame.images[c], frame.backgrounds[c], options_.foreground);
+      v.foreground = ExtractForeground(frame.images[c], backgrounds_[c], options_.foreground);
       v.fragments = ExtractEdgeFragments(frame.images[c], v.foreground, options_.edges);
       v.dt = DirectionalDistanceTransform(v.fragments, cameras_[c].width, cameras_[c].height,
                                           options_.dt);
@@ -241,6 +246,7 @@ class OcmLikelihood final : public Likelihood {
   OcmOptions options_;
   const BodyModel* model_ = nullptr;
   std::vector<Camera> cameras_;
+  std::vector<cv::Mat> backgrounds_;
   int num_links_ = 0;
   std::vector<View> views_;
   Eigen::MatrixXd camera_weight_;  // L x C: P(c|l)

@@ -61,10 +61,25 @@ AnnealingOptions ReadOptions(const ConfigNode& node) {
   o.init_translation_mm = r.Double("init_translation_mm", o.init_translation_mm, 0, 1e4);
   o.init_global_rad = r.Double("init_global_rad", o.init_global_rad, 0, 10);
   o.init_joint_rad = r.Double("init_joint_rad", o.init_joint_rad, 0, 10);
-  o.crossover = r.Double("crossover", o.crossover, 0, 1);
-  o.per_subspace_beta = r.Choice("beta", "per_subspace", {"per_subspace", "shared"}) == "per_subspace";
-  o.marginal.augment_torso = r.Bool("augment_torso", o.marginal.augment_torso);
-  o.marginal.chain = r.Choice("marginal", "chain", {"chain", "conditional"}) == "chain";
+  // Options of one variant only are refused by the others: a silent no-op ruins an experiment.
+  auto refuse = [&](const char* key, const char* applies_to) {
+    if (r.Has(key)) {
+      throw ConfigError(node.ChildPointer(key),
+                        std::string("applies to ") + applies_to + " only, not to " MOCAP_SEARCH_NAME);
+    }
+  };
+  if (!kIsa && !kDecomposed) {
+    o.crossover = r.Double("crossover", o.crossover, 0, 1);
+  } else {
+    refuse("crossover", "apf");
+  }
+  if (kDecomposed) {
+    o.per_subspace_beta = r.Choice("beta", "per_subspace", {"per_subspace", "shared"}) == "per_subspace";
+    o.marginal.augment_torso = r.Bool("augment_torso", o.marginal.augment_torso);
+    o.marginal.chain = r.Choice("marginal", "chain", {"chain", "conditional"}) == "chain";
+  } else {
+    for (const char* key : {"beta", "augment_torso", "marginal"}) refuse(key, "hd_isa and hd_apf");
+  }
   r.Finish();
   return o;
 }
@@ -72,6 +87,13 @@ AnnealingOptions ReadOptions(const ConfigNode& node) {
 class AnnealingSearch final : public SearchStage {
  public:
   explicit AnnealingSearch(const ConfigNode& node) : o_(ReadOptions(node)) {}
+
+  void Configure(const BodyModel&, const LikelihoodCapabilities& caps) override {
+    if (kDecomposed && !caps.per_link_costs) {
+      throw std::runtime_error("the decomposed search needs per-link costs; the likelihood gives "
+                               "none (set its option decompose: true)");
+    }
+  }
 
   std::int64_t SamplesPerFrame() const override {
     return static_cast<std::int64_t>(o_.layers) * o_.particles;
@@ -212,13 +234,30 @@ class AnnealingSearch final : public SearchStage {
 }  // namespace
 }  // namespace mocap
 
+// The options help of each variant, with that variant's defaults.
+#if MOCAP_ANNEALING_ISA
+#define MOCAP_ALPHA_HELP "alpha (0.2): survival-rate target ESS/N of each layer's weights\n"
+#else
+#define MOCAP_ALPHA_HELP "alpha (0.5): survival-rate target ESS/N of each layer's weights\n"
+#endif
+#if MOCAP_ANNEALING_DECOMPOSED
+#define MOCAP_VARIANT_HELP                                                      \
+  "covariance (block): full | block | diagonal\n"                              \
+  "beta (per_subspace): per_subspace | shared\n"                               \
+  "marginal (chain): chain | conditional\n"                                    \
+  "augment_torso (true): the torso's marginal cost includes its children's"
+#elif MOCAP_ANNEALING_ISA
+#define MOCAP_VARIANT_HELP "covariance (diagonal): full | block | diagonal"
+#else
+#define MOCAP_VARIANT_HELP                         \
+  "covariance (diagonal): full | block | diagonal\n" \
+  "crossover (0): per-coordinate crossover probability"
+#endif
+
 MOCAP_DEFINE_PLUGIN("search", SearchStage, mocap::AnnealingSearch, MOCAP_SEARCH_NAME,
                     MOCAP_SEARCH_SUMMARY,
                     "layers (10), particles (100): the budget is layers x particles per frame\n"
-                    "alpha (ISA 0.2, APF 0.5): survival-rate target of each layer's weights\n"
-                    "gamma (0.4), delta_mm2 (1), delta_rad2 (1e-4): adaptive diffusion\n"
-                    "covariance (full; HD: block): full | block | diagonal\n"
+                    MOCAP_ALPHA_HELP
+                    "gamma (0.4), delta_mm2 (1), delta_rad2 (0.0001): adaptive diffusion\n"
                     "init_translation_mm (30), init_global_rad (0.05), init_joint_rad (0.15)\n"
-                    "crossover (0): APF per-coordinate crossover probability\n"
-                    "beta (per_subspace): HD: per_subspace | shared\n"
-                    "marginal (chain): HD: chain | conditional; augment_torso (true)")
+                    MOCAP_VARIANT_HELP)

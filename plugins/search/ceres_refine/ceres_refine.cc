@@ -33,8 +33,8 @@ RefineOptions ReadOptions(const ConfigNode& node) {
 // is one difference step: the problem is better conditioned across mm and radians.
 class PsiFunction final : public ceres::FirstOrderFunction {
  public:
-  PsiFunction(SearchContext* ctx, const State& origin, Eigen::VectorXd scale)
-      : ctx_(ctx), origin_(origin), scale_(std::move(scale)) {}
+  PsiFunction(SearchContext* ctx, const State& origin, Eigen::VectorXd scale, std::int64_t budget)
+      : ctx_(ctx), origin_(origin), scale_(std::move(scale)), budget_(budget) {}
 
   int NumParameters() const override { return static_cast<int>(origin_.size()); }
 
@@ -51,6 +51,9 @@ class PsiFunction final : public ceres::FirstOrderFunction {
         }
       }
     }
+    // Beyond the budget the evaluation fails, and Ceres stops with its last accepted point.
+    if (used_ + static_cast<std::int64_t>(poses.size()) > budget_) return false;
+    used_ += static_cast<std::int64_t>(poses.size());
     CostBatch out;
     ctx_->Evaluate(poses, &out);
     *cost = out.total[0];
@@ -71,16 +74,23 @@ class PsiFunction final : public ceres::FirstOrderFunction {
   SearchContext* ctx_;
   State origin_;
   Eigen::VectorXd scale_;
+  std::int64_t budget_;
+  mutable std::int64_t used_ = 0;
 };
 
 class CeresRefine final : public SearchStage {
  public:
   explicit CeresRefine(const ConfigNode& node) : o_(ReadOptions(node)) {}
 
-  // An upper bound: each iteration evaluates one gradient batch plus a few line-search points.
-  std::int64_t SamplesPerFrame() const override {
-    return static_cast<std::int64_t>(o_.iterations) * (2 * 27 + 1 + 4);
+  void Configure(const BodyModel& model, const LikelihoodCapabilities&) override {
+    dofs_ = model.StateSize();
   }
+
+  // The budget, an upper bound: three gradient batches (2D+1 poses each) per iteration (the
+  // Wolfe line search evaluates gradients at its trial steps), plus the final comparison of
+  // start and result. PsiFunction refuses evaluations beyond it, which ends the solve.
+  std::int64_t SamplesPerFrame() const override { return Budget() + 2; }
+  std::int64_t Budget() const { return static_cast<std::int64_t>(o_.iterations) * 3 * (2 * dofs_ + 1); }
 
   State Run(const State& start, SearchContext& ctx) override {
     const int d = static_cast<int>(start.size());
@@ -88,7 +98,7 @@ class CeresRefine final : public SearchStage {
     for (int i = 0; i < d; ++i) {
       scale[i] = ctx.model().dof_kinds()[i] == DofKind::kTranslation ? o_.step_mm : o_.step_rad;
     }
-    auto* fn = new PsiFunction(&ctx, start, scale);
+    auto* fn = new PsiFunction(&ctx, start, scale, Budget());
     ceres::GradientProblem problem(fn);  // takes ownership
     ceres::GradientProblemSolver::Options options;
     options.max_num_iterations = o_.iterations;
@@ -108,6 +118,7 @@ class CeresRefine final : public SearchStage {
 
  private:
   RefineOptions o_;
+  int dofs_ = 0;  // the model's state size (Configure)
 };
 
 }  // namespace

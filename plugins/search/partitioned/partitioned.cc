@@ -43,15 +43,22 @@ class PartitionedSampling final : public SearchStage {
  public:
   explicit PartitionedSampling(const ConfigNode& node) : o_(ReadOptions(node)) {}
 
+  void Configure(const BodyModel& model, const LikelihoodCapabilities& caps) override {
+    if (!caps.per_link_costs) {
+      throw std::runtime_error("partitioned sampling needs per-link costs; the likelihood gives "
+                               "none (set its option decompose: true)");
+    }
+    links_ = static_cast<int>(model.links().size());
+  }
+
   // Each sweep: one step per link; plus the final weighting by the overall cost.
   std::int64_t SamplesPerFrame() const override {
-    return static_cast<std::int64_t>(o_.particles) * (o_.layers * links_hint_ + 1);
+    return static_cast<std::int64_t>(o_.particles) * (o_.layers * links_ + 1);
   }
 
   State Run(const State& start, SearchContext& ctx) override {
     const BodyModel& model = ctx.model();
     const auto& links = model.links();
-    links_hint_ = static_cast<int>(links.size());
     const auto& kinds = model.dof_kinds();
     std::vector<State> x(o_.particles, start);
     std::normal_distribution<double> g(0.0, 1.0);
@@ -94,7 +101,7 @@ class PartitionedSampling final : public SearchStage {
 
  private:
   PartitionedOptions o_;
-  int links_hint_ = 10;  // the link count, known once Run has seen the model
+  int links_ = 0;  // the model's link count (Configure)
 };
 
 }  // namespace

@@ -1,0 +1,38 @@
+// The dataset of a run: where it is, making it when it can be synthesized, and what of it a run
+// uses (frame range, ground truth, the subject's dimensions).
+#pragma once
+
+#include <string>
+
+#include "mocap/config.h"
+#include "mocap/registry.h"
+#include "mocap/sequence.h"
+
+namespace mocap {
+
+// Makes the dataset of a run manifest exist: synthesizes it when /dataset/synthesize is given and
+// the folder holds no sequence made from the same request (and synth version). The sequence is
+// made in a private sibling folder and renamed into place. Returns the sequence folder.
+std::string EnsureDataset(const Json& manifest, const PluginRegistry& registry, bool quiet);
+
+// Everything about a run's dataset that `mocap run` would refuse, checked without making it:
+// the synth request (options, its body model), a folder that holds something else, the frame
+// range, ground truth to start and evaluate from, and that the sequence's states have
+// `model_state_size` coordinates. Opens an existing sequence (header, calibration, ground truth;
+// no images). Throws ConfigError naming the JSON path, or std::runtime_error naming the file.
+void CheckDataset(const Json& manifest, const PluginRegistry& registry, int model_state_size);
+
+// The frames a run tracks: [first, first + count). /dataset/first_frame and /dataset/frames of
+// the manifest, capped by `max_frames` (-1: no cap). Throws ConfigError when the sequence does
+// not reach first_frame.
+struct FrameRange {
+  int first = 0;
+  int count = 0;
+};
+FrameRange ResolveFrames(const Json& manifest, const SequenceReader& sequence, int max_frames);
+
+// The body model's options for a sequence: the manifest's, plus the subject's measurements that a
+// motion-capture sequence carries (extra.subject_dimensions) for keys the manifest does not set.
+Json SubjectModelOptions(const Json& options, const SequenceReader& sequence);
+
+}  // namespace mocap

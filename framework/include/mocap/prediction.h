@@ -1,0 +1,38 @@
+// Prediction: the prior pose X-bar of each frame (paper §3.4), from the estimates of the frames
+// before. It is where every search starts, and the pose from which the likelihood's edge prior
+// (Eq. 9) is computed. A component of the tracker of its own, so that better motion models
+// (learned priors, a Kalman filter) are one more class, not an edit of the tracking loop.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "mocap/body_model.h"
+#include "mocap/config.h"
+
+namespace mocap {
+
+class Prediction {
+ public:
+  Prediction() = default;
+  Prediction(const Prediction&) = delete;
+  Prediction& operator=(const Prediction&) = delete;
+  virtual ~Prediction();
+
+  // Forgets the history: the next frame is predicted from `initial` alone.
+  virtual void Reset(const State& initial) = 0;
+  // X-bar of the next frame, reflected into the model's limits.
+  virtual State Predict(const BodyModel& model) const = 0;
+  // Records the estimate of the frame just tracked.
+  virtual void Update(const State& estimate) = 0;
+};
+
+// "constant_position": X-bar_t = X_{t-1} (the paper's choice).
+// "constant_velocity": X-bar_t = 2 X_{t-1} - X_{t-2} (X_{-1} = X_0 at the start).
+const std::vector<std::string>& PredictionTypes();
+
+// Reads a `prediction` block {"type": ...}; errors name the block's JSON pointer.
+std::unique_ptr<Prediction> CreatePrediction(const ConfigNode& block);
+
+}  // namespace mocap

@@ -1,0 +1,86 @@
+// The tracker: one way through a sequence, used by `mocap run`, `mocap bench`, `mocap check`
+// and the tests.
+//
+// Built once from a resolved run manifest (docs/architecture.md): the body model, the likelihood,
+// the chain of search stages and the prediction. Building it is the validation: every plugin
+// parses its own options block, and every search stage is configured with the body model and
+// the likelihood's capabilities before anything is asked of it, so that a stage that needs
+// per-link costs refuses a likelihood without them here, naming its JSON path.
+//
+// Per sequence: StartSequence (cameras, backgrounds), Start (the first pose). Per frame:
+//   X-bar = prediction; likelihood.PrepareFrame(images, X-bar); x = X-bar;
+//   for each stage: x = stage.Run(x); prediction.Update(x).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "mocap/body_model.h"
+#include "mocap/config.h"
+#include "mocap/likelihood.h"
+#include "mocap/prediction.h"
+#include "mocap/registry.h"
+#include "mocap/search.h"
+
+namespace mocap {
+
+// What one Track() call did.
+struct FrameEstimate {
+  State predicted;                   // X-bar
+  State estimate;                    // the last stage's result
+  std::int64_t evaluations = 0;      // poses scored, all stages
+  std::vector<double> layer_costs;   // ensemble mean cost per layer, all stages in order
+};
+
+class Tracker {
+ public:
+  // `run` is a resolved run manifest (no grid): its /model, /likelihood, /search and
+  // /prediction blocks are read. `model_options` replaces /model/options (a sequence may add
+  // its subject's dimensions; see dataset.h). Throws ConfigError naming the JSON path.
+  Tracker(const PluginRegistry& registry, const Json& run, const Json& model_options,
+          std::uint64_t seed);
+  ~Tracker();
+  Tracker(const Tracker&) = delete;
+  Tracker& operator=(const Tracker&) = delete;
+
+  const BodyModel& model() const { return *model_; }
+  const Likelihood& likelihood() const { return *likelihood_; }
+  const std::vector<std::string>& stage_types() const { return stage_types_; }
+  // Evaluations per frame of all stages (known once the stages are configured).
+  std::int64_t samples_per_frame() const { return samples_per_frame_; }
+
+  // What is constant over a sequence. Cameras and backgrounds are copied.
+  void StartSequence(const std::vector<Camera>& cameras, const std::vector<cv::Mat>& backgrounds);
+  // Throws std::runtime_error naming `what` when `x` is not of the model's state size.
+  void CheckState(const State& x, const std::string& what) const;
+  // The pose the first frame is predicted from (e.g. the ground truth of the first frame).
+  // Throws std::runtime_error when its size is not the model's state size; `what` names it.
+  void Start(const State& initial, const std::string& what = "the initial state");
+  // Tracks one frame; `images` are 8-bit BGR, one per camera in StartSequence's order.
+  // The same as PrepareFrame followed by Search.
+  FrameEstimate Track(int frame, const std::vector<cv::Mat>& images);
+  // The two halves of Track, for benchmarks and diagnostics: the prediction X-bar and the
+  // likelihood's frame preparation (returns X-bar), then the chain of search stages.
+  const State& PrepareFrame(int frame, const std::vector<cv::Mat>& images);
+  FrameEstimate Search();
+
+ private:
+  std::shared_ptr<BodyModel> model_;
+  std::shared_ptr<Likelihood> likelihood_;
+  std::vector<std::shared_ptr<SearchStage>> stages_;
+  std::vector<std::string> stage_types_;
+  std::unique_ptr<Prediction> prediction_;
+  std::unique_ptr<SearchContext> context_;
+  std::int64_t samples_per_frame_ = 0;
+  int num_cameras_ = -1;
+  bool started_ = false;
+  bool prepared_ = false;
+  State predicted_;
+};
+
+// The options block of a manifest block ({} when absent).
+const Json& OptionsOf(const Json& block);
+
+}  // namespace mocap

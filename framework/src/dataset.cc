@@ -1,0 +1,160 @@
+#include "mocap/dataset.h"
+
+#include <filesystem>
+
+#include "mocap/body_model.h"
+#include "mocap/io.h"
+#include "mocap/skeleton.h"
+#include "mocap/synth.h"
+
+namespace mocap {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// The request and the generator's version: a folder made by an older synth is made again.
+Json SynthRequest(const Json& synthesize) {
+  return {{"synthesize", synthesize}, {"synth_version", kSynthVersion}};
+}
+
+bool MadeByRequest(const std::string& dir, const Json& request) {
+  if (!fs::exists(dir + "/sequence.json") || !fs::exists(dir + "/synth_request.json")) return false;
+  try {
+    return Json::parse(ReadFile(dir + "/synth_request.json")) == request;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+// A folder that holds something other than a sequence is not ours to replace.
+void RefuseForeignFolder(const std::string& path) {
+  if (fs::is_directory(path) && !fs::is_empty(path) && !fs::exists(path + "/sequence.json") &&
+      !fs::exists(path + "/synth_request.json")) {
+    throw ConfigError("/dataset/path", path + " exists and holds no sequence; remove it or choose another path");
+  }
+}
+
+// Reads /dataset/synthesize into `so` and creates the body model that generates the motion.
+std::shared_ptr<BodyModel> SynthModel(const Json& synth, const PluginRegistry& registry,
+                                      SynthOptions* so) {
+  ConfigReader r(ConfigNode(synth, "/dataset/synthesize"));
+  ReadSynthOptions(&r, so);
+  const ConfigNode model_node = r.Child("model");
+  r.Finish();
+  Json model_config = model_node.json().is_null() ? Json{{"type", "cone_body"}} : model_node.json();
+  const std::string type = model_config.value("type", "cone_body");
+  const Json model_options = model_config.value("options", Json::object());
+  auto model = registry.CreateModel(type, ConfigNode(model_options, "/dataset/synthesize/model/options"),
+                                    "/dataset/synthesize/model/type");
+  so->model_config = Json{{"type", type}, {"options", model_options}};
+  return model;
+}
+
+void CheckStateSize(int states, int model_state_size, const std::string& where) {
+  if (states != model_state_size) {
+    throw ConfigError("/model", where + " has states of size " + std::to_string(states) +
+                                    ", the model's state has size " + std::to_string(model_state_size) +
+                                    " (e.g. cone_body/skinned_mesh option \"ankles\")");
+  }
+}
+
+void CheckSequence(const Json& manifest, const SequenceReader& seq, int model_state_size) {
+  const FrameRange range = ResolveFrames(manifest, seq, -1);
+  if (!seq.has_ground_truth() || seq.states().empty()) {
+    throw std::runtime_error(seq.dir() + ": ground truth (endpoints.csv and states.csv) is needed to "
+                             "initialise the first frame and to evaluate");
+  }
+  CheckStateSize(static_cast<int>(seq.states()[range.first].size()), model_state_size,
+                 seq.dir() + "/ground_truth/states.csv");
+}
+
+}  // namespace
+
+Json SubjectModelOptions(const Json& options, const SequenceReader& seq) {
+  Json out = options;
+  const Json& extra = seq.header().extra;
+  if (extra.is_object() && extra.contains("subject_dimensions")) {
+    for (auto it = extra["subject_dimensions"].begin(); it != extra["subject_dimensions"].end(); ++it) {
+      if (!out.contains(it.key())) out[it.key()] = it.value();
+    }
+  }
+  return out;
+}
+
+FrameRange ResolveFrames(const Json& manifest, const SequenceReader& seq, int max_frames) {
+  const Json& ds = manifest["dataset"];
+  FrameRange r;
+  r.first = ds.value("first_frame", 0);
+  r.count = ds.value("frames", -1);
+  const int available = seq.header().frame_count - r.first;
+  if (available <= 0) {
+    throw ConfigError("/dataset/first_frame", "sequence " + seq.dir() + " has only " +
+                                                  std::to_string(seq.header().frame_count) + " frames");
+  }
+  if (r.count < 0 || r.count > available) r.count = available;
+  if (max_frames >= 0) r.count = std::min(r.count, max_frames);
+  return r;
+}
+
+void CheckDataset(const Json& manifest, const PluginRegistry& registry, int model_state_size) {
+  const Json& ds = manifest["dataset"];
+  const std::string path = ds["path"].get<std::string>();
+  if (!ds.contains("synthesize")) {
+    if (!fs::exists(path + "/sequence.json")) {
+      throw ConfigError("/dataset/path", path + " holds no sequence (no sequence.json) and "
+                                         "/dataset/synthesize is not given");
+    }
+    CheckSequence(manifest, SequenceReader(path), model_state_size);
+    return;
+  }
+  const Json& synth = ds["synthesize"];
+  SynthOptions so;
+  auto model = SynthModel(synth, registry, &so);
+  if (MadeByRequest(path, SynthRequest(synth))) {
+    CheckSequence(manifest, SequenceReader(path), model_state_size);
+    return;
+  }
+  RefuseForeignFolder(path);
+  // Motion capture is fitted with the shared skeleton (ankles unless the request says not);
+  // procedural motion is the synth model's own state.
+  int states = model->StateSize();
+  if (!so.mocap.is_null()) {
+    BodyDimensions dims;
+    dims.ankles = so.mocap.value("ankles", true);
+    states = KinematicSkeleton(dims).StateSize();
+  }
+  CheckStateSize(states, model_state_size, "the synthesized sequence (/dataset/synthesize)");
+  const int first = ds.value("first_frame", 0);
+  if (first >= so.frames) {
+    throw ConfigError("/dataset/first_frame", "the synthesized sequence has only " +
+                                                  std::to_string(so.frames) + " frames");
+  }
+}
+
+std::string EnsureDataset(const Json& manifest, const PluginRegistry& registry, bool quiet) {
+  const Json& ds = manifest["dataset"];
+  const std::string path = ds["path"].get<std::string>();
+  if (!ds.contains("synthesize")) return path;
+  const Json& synth = ds["synthesize"];
+  // The request and the generator's version: a folder made by an older synth is made again.
+  const Json request = SynthRequest(synth);
+  auto made_by_request = [&request](const std::string& dir) { return MadeByRequest(dir, request); };
+  if (made_by_request(path)) return path;
+  RefuseForeignFolder(path);
+  SynthOptions so;
+  auto model = SynthModel(synth, registry, &so);
+  if (!quiet) LogLine("synthesizing " + path + " (" + std::to_string(so.frames) + " frames, " + std::to_string(so.cameras) + " cameras)");
+  SynthesizeInPlace(
+      *model, so, path,
+      [&](int done, int total) {
+        if (!quiet && (done % 20 == 0 || done == total)) {
+          LogLine("  synth " + std::to_string(done) + "/" + std::to_string(total) + " frames");
+        }
+      },
+      [&](const std::string& folder) { WriteFileAtomic(folder + "/synth_request.json", request.dump(2)); },
+      [&] { return made_by_request(path); });
+  return path;
+}
+
+}  // namespace mocap

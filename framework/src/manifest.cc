@@ -1,0 +1,203 @@
+// Manifests: reading, `--set` edits, the top-level schema and grid expansion.
+#include "mocap/manifest.h"
+
+#include "mocap/io.h"
+#include "mocap/prediction.h"
+
+namespace mocap {
+
+namespace {
+
+std::string ValueLabel(const Json& v) {
+  if (v.is_string()) return v.get<std::string>();
+  return v.dump();
+}
+
+// Validates the top level of a grid-free manifest (plugin blocks are checked by the plugins).
+struct TopLevel {
+  std::string name;
+  std::uint64_t seed = 1;
+  int repeats = 1;
+};
+
+TopLevel ReadTopLevel(const Json& m, bool allow_grid) {
+  ConfigReader r(ConfigNode(m, ""));
+  TopLevel t;
+  t.name = r.String("name", "");
+  if (t.name.empty()) throw ConfigError("/name", "missing key (a non-empty experiment name)");
+  r.String("description", "");
+  t.seed = static_cast<std::uint64_t>(r.Int("seed", 1, 0, 2147483647));
+  t.repeats = r.Int("repeats", 1, 1, 1000);
+  {
+    ConfigReader d(r.Require("dataset"));
+    if (d.String("path", "").empty()) throw ConfigError("/dataset/path", "missing key");
+    d.Int("first_frame", 0, 0, 10000000);
+    d.Int("frames", -1, -1, 10000000);
+    d.Child("synthesize");
+    d.Finish();
+  }
+  for (const char* block : {"model", "likelihood"}) {
+    ConfigReader b(r.Require(block));
+    b.Require("type");
+    if (!b.node().json()["type"].is_string()) {
+      throw ConfigError(std::string("/") + block + "/type", "must be a string");
+    }
+    b.Child("options");
+    b.Finish();
+  }
+  const ConfigNode search = r.Require("search");
+  if (!search.json().is_array() || search.json().empty()) {
+    search.Fail("must be a non-empty array of search stages");
+  }
+  for (size_t i = 0; i < search.json().size(); ++i) {
+    ConfigReader s(ConfigNode(search.json()[i], "/search/" + std::to_string(i)));
+    s.Require("type");
+    if (!s.node().json()["type"].is_string()) {
+      throw ConfigError("/search/" + std::to_string(i) + "/type", "must be a string");
+    }
+    s.Child("options");
+    s.Finish();
+  }
+  {
+    ConfigReader p(r.Child("prediction"));
+    p.Choice("type", "constant_position", PredictionTypes());
+    p.Finish();
+  }
+  {
+    ConfigReader o(r.Child("output"));
+    o.String("dir", "");
+    o.Int("overlays", 3, 0, 1000);
+    o.Finish();
+  }
+  if (allow_grid) r.Child("grid");
+  r.Finish();
+  return t;
+}
+
+}  // namespace
+
+std::string SafeName(std::string s) {
+  for (char& c : s) {
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_' && c != '.') c = '_';
+  }
+  return s;
+}
+
+Json LoadManifest(const std::string& path, const std::vector<std::string>& overrides) {
+  std::string text;
+  try {
+    text = ReadFile(path);
+  } catch (const std::exception&) {
+    throw std::runtime_error(path + ": cannot read manifest");
+  }
+  Json m;
+  try {
+    m = Json::parse(text);
+  } catch (const Json::parse_error& e) {
+    throw std::runtime_error(path + ": invalid JSON: " + e.what());
+  }
+  if (!m.is_object()) throw std::runtime_error(path + ": a manifest must be a JSON object");
+  for (const auto& o : overrides) ApplyOverride(&m, o);
+  if (!overrides.empty()) m["overrides"] = overrides;
+  ReadTopLevel(m.contains("overrides") ? [&] { Json c = m; c.erase("overrides"); return c; }() : m,
+               true);
+  return m;
+}
+
+std::vector<RunSpec> ExpandRuns(const Json& manifest) {
+  Json base = manifest;
+  base.erase("grid");
+  base.erase("overrides");
+  // Each axis is a list of (label, edits).
+  struct Point {
+    std::string label;
+    std::vector<std::pair<std::string, Json>> edits;
+  };
+  std::vector<std::vector<Point>> axes;
+  if (manifest.contains("grid")) {
+    ConfigReader g(ConfigNode(manifest["grid"], "/grid"));
+    const ConfigNode axes_node = g.Require("axes");
+    g.Finish();
+    if (!axes_node.json().is_array()) axes_node.Fail("must be an array of axes");
+    for (size_t a = 0; a < axes_node.json().size(); ++a) {
+      const std::string ap = "/grid/axes/" + std::to_string(a);
+      ConfigReader ar(ConfigNode(axes_node.json()[a], ap));
+      const std::string name = ar.String("name", "");
+      std::vector<Point> points;
+      if (ar.Has("pointer")) {
+        const std::string pointer = ar.String("pointer", "");
+        const ConfigNode values = ar.Require("values");
+        if (!values.json().is_array() || values.json().empty()) values.Fail("must be a non-empty array");
+        for (const auto& v : values.json()) {
+          points.push_back({name + ValueLabel(v), {{pointer, v}}});
+        }
+      } else {
+        const ConfigNode variants = ar.Require("variants");
+        if (!variants.json().is_array() || variants.json().empty()) variants.Fail("must be a non-empty array");
+        for (size_t k = 0; k < variants.json().size(); ++k) {
+          ConfigReader vr(ConfigNode(variants.json()[k], variants.pointer() + "/" + std::to_string(k)));
+          Point p;
+          p.label = vr.String("label", "");
+          if (p.label.empty()) throw ConfigError(vr.node().ChildPointer("label"), "missing key");
+          const ConfigNode set = vr.Require("set");
+          if (!set.json().is_object()) set.Fail("must be an object {\"/json/pointer\": value}");
+          for (auto it = set.json().begin(); it != set.json().end(); ++it) {
+            p.edits.emplace_back(it.key(), it.value());
+          }
+          vr.Finish();
+          points.push_back(p);
+        }
+      }
+      ar.Finish();
+      axes.push_back(points);
+    }
+  }
+  const TopLevel top = ReadTopLevel(base, false);
+  std::vector<RunSpec> runs;
+  std::vector<size_t> idx(axes.size(), 0);
+  while (true) {
+    Json m = base;
+    std::string config, label;
+    for (size_t a = 0; a < axes.size(); ++a) {
+      const Point& p = axes[a][idx[a]];
+      label += (label.empty() ? "" : "_") + p.label;
+      // An axis that edits the dataset picks the sequence; it is not part of the configuration
+      // (the report lines configurations up across sequences).
+      const bool dataset_axis = !p.edits.empty() && p.edits[0].first.rfind("/dataset", 0) == 0;
+      if (!dataset_axis) config += (config.empty() ? "" : "_") + p.label;
+      for (const auto& [pointer, value] : p.edits) {
+        Json::json_pointer ptr;
+        try {
+          ptr = Json::json_pointer(pointer);
+        } catch (const std::exception&) {
+          throw ConfigError("/grid/axes/" + std::to_string(a), "invalid JSON pointer " + pointer);
+        }
+        if (!m.contains(ptr.parent_pointer())) {
+          throw ConfigError("/grid/axes/" + std::to_string(a),
+                            "edit " + pointer + ": parent does not exist in the manifest");
+        }
+        m[ptr] = value;
+      }
+    }
+    ReadTopLevel(m, false);
+    for (int r = 0; r < top.repeats; ++r) {
+      RunSpec s;
+      s.config = config;
+      s.repeat = r;
+      s.seed = top.seed + static_cast<std::uint64_t>(r);
+      s.name = SafeName((label.empty() ? top.name : label) +
+                        (top.repeats > 1 ? "_r" + std::to_string(r) : ""));
+      s.manifest = m;
+      s.manifest["seed"] = s.seed;
+      s.index = static_cast<int>(runs.size());
+      runs.push_back(s);
+    }
+    // Next grid point (odometer order: the last axis moves fastest).
+    int a = static_cast<int>(axes.size()) - 1;
+    while (a >= 0 && ++idx[a] == axes[a].size()) idx[a--] = 0;
+    if (a < 0) break;
+  }
+  return runs;
+}
+
+}  // namespace mocap

@@ -1,0 +1,190 @@
+// `mocap check` refuses everything `mocap run` would refuse, with the JSON path or the file at
+// fault, and `mocap bench` goes through the same checks (one tracker, one way through).
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "mocap/config.h"
+#include "mocap/io.h"
+#include "test_util.h"
+
+namespace mocap {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kMocap = std::string(MOCAP_BINARY_DIR) + "/bin/mocap";
+const std::string kPlugins = std::string(" --plugin-dir ") + MOCAP_PLUGIN_DIR;
+
+// A 2-frame synthetic walk (25-DOF cone body), shared by the tests of this file.
+std::string Walk() {
+  auto registry = testing::BuildTreeRegistry();
+  const Json empty = Json::object();
+  auto model = registry->CreateModel("cone_body", ConfigNode(empty, "/o"), "/t");
+  return testing::SyntheticWalk("check_walk", *model, 5);
+}
+
+Json Manifest(const std::string& data) {
+  return Json::parse(R"({
+    "name": "check",
+    "dataset": {"path": ")" + data + R"("},
+    "model": {"type": "cone_body"},
+    "likelihood": {"type": "ocm"},
+    "search": [{"type": "isa", "options": {"layers": 2, "particles": 10}}],
+    "output": {"overlays": 0}
+  })");
+}
+
+struct Outcome {
+  int status;
+  std::string output;
+};
+
+Outcome Mocap(const std::string& command, const Json& manifest, const std::string& name) {
+  const std::string dir = testing::FreshDir("check_" + name);
+  WriteFileAtomic(dir + "/m.json", manifest.dump(2));
+  const std::string log = dir + "/log";
+  const int status = testing::Shell(kMocap + " " + command + " " + dir + "/m.json" + kPlugins +
+                                        (command == "run" ? " --out " + dir + "/out" : ""),
+                                    log);
+  return {status, ReadFile(log)};
+}
+
+// The cases, each with the text its error must contain. Every one passed `check` before.
+struct Case {
+  std::string name;
+  std::function<Json(const std::string& walk)> manifest;
+  std::string error;
+};
+
+std::vector<Case> Cases() {
+  return {
+      {"hd_without_per_link_costs",
+       [](const std::string& w) {
+         Json m = Manifest(w);
+         m["likelihood"]["options"] = {{"decompose", false}};
+         m["search"][0]["type"] = "hd_isa";
+         return m;
+       },
+       "/search/0/type: hd_isa with likelihood \"ocm\": the decomposed search needs per-link costs"},
+      {"partitioned_without_per_link_costs",
+       [](const std::string& w) {
+         Json m = Manifest(w);
+         m["likelihood"] = {{"type", "silhouette"}, {"options", {{"decompose", false}}}};
+         m["search"] = Json::array({{{"type", "partitioned"}}});
+         return m;
+       },
+       "/search/0/type: partitioned with likelihood \"silhouette\": partitioned sampling needs per-link costs"},
+      {"second_stage_is_checked_too",
+       [](const std::string& w) {
+         Json m = Manifest(w);
+         m["likelihood"]["options"] = {{"decompose", false}};
+         m["search"].push_back({{"type", "hd_apf"}});
+         return m;
+       },
+       "/search/1/type: hd_apf"},
+      {"model_state_size_differs_from_the_sequence",
+       [](const std::string& w) {
+         Json m = Manifest(w);
+         m["model"]["options"] = {{"ankles", true}};
+         return m;
+       },
+       "/model: " + std::string("WALK") + "/ground_truth/states.csv has states of size 25, the model's state has size 27"},
+      {"synthesized_state_size_differs",
+       [](const std::string&) {
+         Json m = Manifest(testing::FreshDir("check_never_made") + "/seq");
+         m["dataset"]["synthesize"] = {{"frames", 2}};
+         m["model"]["options"] = {{"ankles", true}};
+         return m;
+       },
+       "/model: the synthesized sequence (/dataset/synthesize) has states of size 25, the model's state has size 27"},
+      {"no_sequence_and_nothing_to_synthesize",
+       [](const std::string&) { return Manifest(testing::FreshDir("check_empty") + "/nothing"); },
+       "/dataset/path: "},
+      {"first_frame_beyond_the_sequence",
+       [](const std::string& w) {
+         Json m = Manifest(w);
+         m["dataset"]["first_frame"] = 5;
+         return m;
+       },
+       "/dataset/first_frame: sequence " + std::string("WALK") + " has only 2 frames"},
+      {"sequence_without_ground_truth",
+       [](const std::string& w) {
+         const std::string copy = testing::FreshDir("check_no_truth") + "/seq";
+         fs::copy(w, copy, fs::copy_options::recursive);
+         fs::remove_all(copy + "/ground_truth");
+         return Manifest(copy);
+       },
+       "ground truth (endpoints.csv and states.csv) is needed"},
+      {"unknown_prediction",
+       [](const std::string& w) {
+         Json m = Manifest(w);
+         m["prediction"] = {{"type", "kalman"}};
+         return m;
+       },
+       "/prediction/type: "},
+  };
+}
+
+std::string Expected(std::string error, const std::string& walk) {
+  const auto at = error.find("WALK");
+  if (at != std::string::npos) error.replace(at, 4, walk);
+  return error;
+}
+
+TEST(Check, RefusesWhatRunRefuses) {
+  const std::string walk = Walk();
+  for (const Case& c : Cases()) {
+    const Json m = c.manifest(walk);
+    const Outcome check = Mocap("check", m, c.name);
+    EXPECT_EQ(check.status, 1) << c.name << ": " << check.output;
+    EXPECT_NE(check.output.find(Expected(c.error, walk)), std::string::npos)
+        << c.name << ": expected \"" << Expected(c.error, walk) << "\" in\n" << check.output;
+    const Outcome run = Mocap("run", m, c.name + "_run");
+    EXPECT_EQ(run.status, 1) << c.name << ": " << run.output;
+    EXPECT_NE(run.output.find(Expected(c.error, walk)), std::string::npos)
+        << c.name << " (run): " << run.output;
+  }
+}
+
+TEST(Check, AcceptsAGoodManifestAndRunAgrees) {
+  const std::string walk = Walk();
+  const Outcome check = Mocap("check", Manifest(walk), "good");
+  EXPECT_EQ(check.status, 0) << check.output;
+  const Outcome run = Mocap("run", Manifest(walk), "good_run");
+  EXPECT_EQ(run.status, 0) << run.output;
+}
+
+// mocap bench with a 27-DOF model on a 25-DOF sequence corrupted the heap; now it refuses the
+// combination as run does.
+TEST(Bench, RefusesAModelOfAnotherStateSizeAsRunDoes) {
+  const std::string walk = Walk();
+  Json m = Manifest(walk);
+  m["model"] = {{"type", "skinned_mesh"}};  // 27 DOF by default
+  const std::string dir = testing::FreshDir("check_bench");
+  WriteFileAtomic(dir + "/m.json", m.dump(2));
+  const int status = testing::Shell(kMocap + " bench " + dir + "/m.json --frames 1" + kPlugins, dir + "/log");
+  const std::string out = ReadFile(dir + "/log");
+  EXPECT_EQ(status, 1) << out;
+  EXPECT_NE(out.find("has states of size 25, the model's state has size 27"), std::string::npos) << out;
+}
+
+// The budget a run reports is what it evaluates, for every stage, also on the 12-link body.
+TEST(Run, ReportsTheSamplesItEvaluates) {
+  const std::string walk = Walk();
+  const std::string copy = testing::FreshDir("check_budget");
+  Json m = Manifest(walk);
+  m["search"] = Json::array({{{"type", "partitioned"}, {"options", {{"particles", 6}}}},
+                             {{"type", "hd_isa"}, {"options", {{"layers", 2}, {"particles", 8}}}}});
+  WriteFileAtomic(copy + "/m.json", m.dump(2));
+  ASSERT_EQ(testing::Shell(kMocap + " run " + copy + "/m.json --out " + copy + "/out" + kPlugins, copy + "/log"), 0)
+      << ReadFile(copy + "/log");
+  const Json s = Json::parse(ReadFile(copy + "/out/summary.json"));
+  const Json& r = s["runs"][0];
+  // partitioned: 6 x (1 sweep x 10 links + 1); hd_isa: 2 x 8.
+  EXPECT_EQ(r["samples_per_frame"], 6 * 11 + 16);
+  EXPECT_EQ(r["likelihood_evaluations"], 2 * (6 * 11 + 16));
+}
+
+}  // namespace
+}  // namespace mocap
