@@ -24,11 +24,21 @@ find_package(TBB REQUIRED)
 find_package(assimp REQUIRED)
 find_package(Threads REQUIRED)
 
-# Flags that every target of the project shares (warnings, ABI-relevant definitions).
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+# Flags that every target of the project shares (warnings, ABI-relevant definitions); exported
+# as mocap::flags for plugins built out of tree.
 add_library(mocap_flags INTERFACE)
+add_library(mocap::flags ALIAS mocap_flags)
 target_compile_options(mocap_flags INTERFACE -Wall -Wextra -Wno-unused-parameter)
 target_compile_definitions(mocap_flags INTERFACE MOCAP_VERSION="${PROJECT_VERSION}")
+set_target_properties(mocap_flags PROPERTIES EXPORT_NAME flags)
+install(TARGETS mocap_flags EXPORT mocapTargets)
 
+# Installed: bin/mocap, lib/libmocap_<layer>.so, lib/mocap/plugins/mocap_<kind>_<name>.so,
+# include/mocap/*.h and lib/cmake/mocap/ (find_package(mocap)). Everything finds everything else
+# through $ORIGIN-relative RPATHs, so the prefix can be moved.
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(MocapHelpers)
 
@@ -42,3 +52,18 @@ add_subdirectory(plugins)
 if(MOCAP_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
+
+# The SDK's CMake package: mocapConfig.cmake, its version file, the exported targets and
+# mocap_add_plugin().
+file(STRINGS framework/include/mocap/plugin.h abi_line REGEX "^#define MOCAP_PLUGIN_ABI_VERSION ")
+string(REGEX REPLACE ".* ([0-9]+)$" "\\1" MOCAP_PLUGIN_ABI_VERSION "${abi_line}")
+set(MOCAP_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/mocap)
+configure_package_config_file(cmake/mocapConfig.cmake.in ${CMAKE_BINARY_DIR}/mocapConfig.cmake
+  INSTALL_DESTINATION ${MOCAP_CMAKE_DIR} PATH_VARS MOCAP_PLUGIN_INSTALL_DIR)
+# 0.x: a minor version may change the libraries' API, so only the same minor version matches.
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/mocapConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(EXPORT mocapTargets NAMESPACE mocap:: DESTINATION ${MOCAP_CMAKE_DIR})
+install(FILES ${CMAKE_BINARY_DIR}/mocapConfig.cmake ${CMAKE_BINARY_DIR}/mocapConfigVersion.cmake
+              cmake/MocapPlugin.cmake
+        DESTINATION ${MOCAP_CMAKE_DIR})

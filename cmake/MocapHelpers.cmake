@@ -1,14 +1,5 @@
-# mocap_add_plugin(KIND NAME SOURCES ...): a runtime-loaded plugin library
-# <build>/plugins/mocap_<kind>_<name>.so linked against the framework.
-function(mocap_add_plugin kind name)
-  set(target mocap_${kind}_${name})
-  add_library(${target} MODULE ${ARGN})
-  target_link_libraries(${target} PRIVATE mocap_framework mocap_flags)
-  set_target_properties(${target} PROPERTIES
-    PREFIX ""
-    LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/plugins)
-  add_dependencies(mocap_plugins ${target})
-endfunction()
+# mocap_add_plugin(KIND NAME SOURCES... [LIBS ...]): see MocapPlugin.cmake (installed with the SDK).
+include(MocapPlugin)
 
 # mocap_add_test(NAME SOURCES ... [LIBS ...]): a GoogleTest executable registered with ctest.
 function(mocap_add_test name)

@@ -9,8 +9,16 @@
 
 #include "mocap/config.h"
 
-// Bump whenever an interface header (body_model.h, likelihood.h, search.h, config.h, types.h,
-// camera.h) changes in a way that alters layout or vtables.
+// Bump whenever a header that crosses the plugin boundary changes in a way that alters layout or
+// vtables. These are the headers that the classes a plugin exports, and the objects the host and
+// a plugin pass each other, are made of:
+//   plugin.h (PluginInfo), config.h (ConfigNode), types.h (State, Fragment, Mesh), camera.h,
+//   body_model.h (BodyModel, LinkInfo), skeleton.h (SkeletonBodyModel, BodyDimensions: the base
+//   class of the model plugins), likelihood.h (Likelihood, FrameInput, CostBatch,
+//   ObservationView), search.h (SearchStage, SearchContext).
+// The other headers (observation.h, render.h, edge_prior.h, decomposition.h, particles.h,
+// skinned_mesh.h, ...) are the layers' library API, which plugins call but never hand back to the
+// host: an incompatible change there means rebuilding the plugins that use it, not a bump.
 #define MOCAP_PLUGIN_ABI_VERSION 1
 
 #define MOCAP_EXPORT __attribute__((visibility("default")))

@@ -1,1 +1,1 @@
-mocap_add_plugin(likelihood ocm ocm.cc)
+mocap_add_plugin(likelihood ocm ocm.cc LIBS mocap::vision)

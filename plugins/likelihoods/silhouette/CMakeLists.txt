@@ -1,1 +1,1 @@
-mocap_add_plugin(likelihood silhouette silhouette.cc)
+mocap_add_plugin(likelihood silhouette silhouette.cc LIBS mocap::vision)

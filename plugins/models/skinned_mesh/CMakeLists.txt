@@ -1,4 +1,4 @@
-mocap_add_plugin(model skinned_mesh skinned_mesh.cc)
+mocap_add_plugin(model skinned_mesh skinned_mesh.cc LIBS mocap::body)
 if(MOCAP_BUILD_TESTS)
   # Its own test binary: the plugin's exported factory would clash with cone_body's in framework_tests.
   mocap_add_test(skinned_mesh_plugin_tests SOURCES skinned_mesh.cc skinned_mesh_test.cc)
