@@ -21,15 +21,17 @@ namespace mocap::cli {
 void CommonOptions::Add(po::options_description* desc) {
   desc->add_options()
       ("plugin-dir", po::value(&plugin_dirs)->composing(),
-       "directory to load plugins (mocap_*.so) from; repeatable. Default: $MOCAP_PLUGIN_PATH, "
-       "then the build tree's plugins/")
+       "a further directory to load plugins (mocap_*.so) from; repeatable. Added to the built-in "
+       "plugins (next to the executable) and $MOCAP_PLUGIN_PATH; a plugin name defined twice is "
+       "an error")
       ("threads", po::value(&threads)->default_value(0), "worker threads (0: all cores)");
 }
 
 std::unique_ptr<PluginRegistry> CommonOptions::LoadRegistry() const {
   auto registry = std::make_unique<PluginRegistry>();
-  std::vector<std::string> dirs = plugin_dirs;
-  if (dirs.empty()) dirs = PluginRegistry::DefaultDirectories();
+  // The built-in folder and $MOCAP_PLUGIN_PATH, then --plugin-dir: folders add up.
+  std::vector<std::string> dirs = PluginRegistry::DefaultDirectories();
+  dirs.insert(dirs.end(), plugin_dirs.begin(), plugin_dirs.end());
   if (dirs.empty()) {
     throw std::runtime_error("no plugin directory found: pass --plugin-dir or set MOCAP_PLUGIN_PATH");
   }

@@ -39,23 +39,31 @@ struct PluginRegistry::Loaded {
 PluginRegistry::PluginRegistry() = default;
 PluginRegistry::~PluginRegistry() = default;
 
+#ifndef MOCAP_PLUGIN_DIR_FROM_BIN
+#define MOCAP_PLUGIN_DIR_FROM_BIN "../lib/mocap/plugins"
+#endif
+
+std::string PluginRegistry::BuiltinDirectory() {
+  // The executable lives in <build>/bin or <prefix>/bin; plugins in <build>/plugins or
+  // <prefix>/lib/mocap/plugins (MOCAP_PLUGIN_DIR_FROM_BIN: the install layout, from CMake).
+  const fs::path exe = boost::dll::program_location().parent_path().string();
+  for (const fs::path& candidate : {exe / ".." / "plugins", exe / MOCAP_PLUGIN_DIR_FROM_BIN}) {
+    std::error_code ec;
+    if (fs::is_directory(candidate, ec) && HasPluginFiles(candidate)) {
+      return fs::weakly_canonical(candidate).string();
+    }
+  }
+  return "";
+}
+
 std::vector<std::string> PluginRegistry::DefaultDirectories() {
   std::vector<std::string> dirs;
+  if (std::string builtin = BuiltinDirectory(); !builtin.empty()) dirs.push_back(builtin);
   if (const char* env = std::getenv("MOCAP_PLUGIN_PATH")) {
     std::stringstream ss(env);
     std::string item;
     while (std::getline(ss, item, ':')) {
       if (!item.empty()) dirs.push_back(item);
-    }
-  }
-  // The executable lives in <build>/bin or <prefix>/bin; plugins in <build>/plugins or
-  // <prefix>/lib/mocap/plugins.
-  const fs::path exe = boost::dll::program_location().parent_path().string();
-  for (const fs::path& candidate : {exe / ".." / "plugins", exe / ".." / "lib" / "mocap" / "plugins"}) {
-    std::error_code ec;
-    if (fs::is_directory(candidate, ec) && HasPluginFiles(candidate)) {
-      dirs.push_back(fs::weakly_canonical(candidate).string());
-      break;
     }
   }
   return dirs;

@@ -36,8 +36,11 @@ class PluginRegistry {
   void AddDirectory(const std::string& dir);
   // Loads one library file (same checks).
   void AddLibrary(const std::string& file);
-  // The default search path: $MOCAP_PLUGIN_PATH (':'-separated) and then the plugins folder
-  // installed next to the executable (build tree: <build>/plugins).
+  // The built-in plugins' folder next to the executable: <build>/plugins in the build tree,
+  // <prefix>/lib/mocap/plugins installed; "" when neither holds plugins.
+  static std::string BuiltinDirectory();
+  // The default search path: the built-in folder, then the folders of $MOCAP_PLUGIN_PATH
+  // (':'-separated). `mocap --plugin-dir` adds folders after these.
   static std::vector<std::string> DefaultDirectories();
 
   const std::vector<PluginRecord>& plugins() const { return records_; }
