@@ -1,4 +1,4 @@
-// The `mocap` command: run, check, synth, plugins, report, bench.
+// The `mocap` command: run, check, synth, plugins, report, bench, version.
 #include <tbb/global_control.h>
 
 #include <boost/program_options.hpp>
@@ -7,6 +7,8 @@
 
 #include "commands.h"
 #include "mocap/config.h"
+#include "mocap/experiment.h"
+#include "mocap/plugin.h"
 
 namespace po = boost::program_options;
 
@@ -24,8 +26,20 @@ const char* kUsage =
     "  plugins           list the plugins found, with kind, file and options\n"
     "  report OUT        print the table of an experiment's results\n"
     "  bench             time pose evaluation and tracking on a synthetic sequence\n"
+    "  version           print the version, git commit and plugin ABI version (also --version)\n"
     "\n"
-    "common options: --plugin-dir DIR (repeatable; also $MOCAP_PLUGIN_PATH), --threads N\n";
+    "common options: --plugin-dir DIR (repeatable), --threads N\n"
+    "plugins: the built-in ones (next to the executable), plus the folders of $MOCAP_PLUGIN_PATH\n"
+    "(':'-separated), plus every --plugin-dir; a plugin name defined twice is an error\n";
+
+// `mocap version`: what a plugin author needs to know to build against this mocap.
+int Version() {
+  const mocap::Json build = mocap::BuildInfo();
+  std::cout << "mocap " << build["mocap_version"].get<std::string>() << "\n"
+            << "git commit: " << build["git_commit"].get<std::string>() << "\n"
+            << "plugin ABI: " << MOCAP_PLUGIN_ABI_VERSION << "\n";
+  return 0;
+}
 
 }  // namespace
 
@@ -35,6 +49,7 @@ int main(int argc, char** argv) {
     return argc < 2 ? 2 : 0;
   }
   const std::string command = argv[1];
+  if (command == "--version" || command == "version") return Version();
   std::vector<std::string> args(argv + 2, argv + argc);
   try {
     if (command == "run") return mocap::cli::Run(args);
