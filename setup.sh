@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # One-step set-up for a fresh Debian machine (as root, or with sudo):
 #   bash setup.sh quickstart   install what is missing, build, run experiments/quickstart.json
-#   bash setup.sh test         install what is missing, build, run the whole test suite (ctest)
+#   bash setup.sh test         install what is missing, build, run the whole test suite (ctest) and
+#                              build and run the out-of-tree example against an installed SDK
 #   bash setup.sh build        install and build only
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -35,7 +36,12 @@ install_missing
 build
 case "$mode" in
   quickstart) build/bin/mocap run experiments/quickstart.json ;;
-  test) ctest --test-dir build --output-on-failure -j2 --timeout 900 ;;
+  test)
+    ctest --test-dir build --output-on-failure -j2 --timeout 900
+    # The SDK: install into a temporary prefix, build examples/ocm_lite against it, run it. Here
+    # rather than in ctest: it needs the whole tree built and installs it, which `ctest -R` runs
+    # of a few tests should not pay for.
+    bash examples/build_and_run.sh build ;;
   build) ;;
   *) echo "usage: bash setup.sh [quickstart|test|build]" >&2; exit 2 ;;
 esac
