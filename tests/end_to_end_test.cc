@@ -9,6 +9,7 @@
 
 #include "mocap/config.h"
 #include "mocap/io.h"
+#include "mocap/plugin.h"
 #include "test_util.h"
 
 namespace mocap {
@@ -194,6 +195,36 @@ TEST_F(EndToEnd, BadInputGivesOneClearErrorAndNoOutput) {
   const std::string bytes = ReadFile(image).substr(0, 40);
   { std::ofstream(image, std::ios::binary | std::ios::trunc) << bytes; }
   expect_error(manifest, "00001.png");
+}
+
+// Plugin folders add up: the built-in plugins (next to bin/) are always there, --plugin-dir and
+// $MOCAP_PLUGIN_PATH add folders, and a name defined in two of them is refused.
+TEST_F(EndToEnd, PluginFoldersAddToTheBuiltInOnes) {
+  const std::string dir = testing::FreshDir("e2e_plugins");
+  const std::string log = dir + "/log";
+  ASSERT_EQ(testing::Shell(kMocap + " plugins", log), 0) << ReadFile(log);
+  EXPECT_NE(ReadFile(log).find("model cone_body\n"), std::string::npos) << ReadFile(log);
+  EXPECT_NE(ReadFile(log).find("search isa\n"), std::string::npos) << ReadFile(log);
+  // The fixture defines a second "cone_body".
+  const std::string duplicate = std::string(MOCAP_BINARY_DIR) + "/test_fixtures/duplicate";
+  EXPECT_EQ(testing::Shell(kMocap + " plugins --plugin-dir " + duplicate, log), 1);
+  EXPECT_NE(ReadFile(log).find("\"cone_body\" (model) is defined twice"), std::string::npos) << ReadFile(log);
+  EXPECT_EQ(testing::Shell("MOCAP_PLUGIN_PATH=" + duplicate + " " + kMocap + " plugins", log), 1);
+  EXPECT_NE(ReadFile(log).find("is defined twice"), std::string::npos) << ReadFile(log);
+  // The same folder twice (built-in and --plugin-dir) loads each library once.
+  EXPECT_EQ(testing::Shell(kMocap + " plugins" + kPlugins, log), 0) << ReadFile(log);
+}
+
+TEST_F(EndToEnd, VersionNamesTheReleaseTheCommitAndThePluginAbi) {
+  const std::string dir = testing::FreshDir("e2e_version");
+  for (const std::string& command : {" --version", " version"}) {
+    ASSERT_EQ(testing::Shell(kMocap + command, dir + "/log"), 0) << ReadFile(dir + "/log");
+    const std::string out = ReadFile(dir + "/log");
+    EXPECT_EQ(out.rfind(std::string("mocap ") + MOCAP_VERSION + "\n", 0), 0u) << out;
+    EXPECT_NE(out.find("git commit: "), std::string::npos) << out;
+    EXPECT_NE(out.find("plugin ABI: " + std::to_string(MOCAP_PLUGIN_ABI_VERSION) + "\n"),
+              std::string::npos) << out;
+  }
 }
 
 }  // namespace
