@@ -28,7 +28,13 @@ add_library(mocap_framework SHARED
   src/sequence.cc
   src/skeleton.cc
   src/skinned_mesh.cc
-  src/synth.cc)
+  src/synth.cc
+  src/synth_body.cc
+  src/synth_mocap.cc
+  src/synth_motion.cc
+  src/synth_options.cc
+  src/synth_room.cc
+  src/synth_sensor.cc)
 target_include_directories(mocap_framework PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mocap_framework
   PUBLIC Eigen3::Eigen ${OpenCV_LIBS} nlohmann_json::nlohmann_json TBB::tbb
