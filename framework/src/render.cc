@@ -14,11 +14,18 @@ namespace {
 constexpr float kInf = std::numeric_limits<float>::infinity();
 constexpr double kPi = 3.14159265358979323846;
 
-// One vertex as seen by the camera: full-resolution pixel position and camera-space depth.
-struct ProjectedVertex {
-  double u = 0, v = 0, z = 0;
-  bool valid = false;  // false when at or behind the camera plane
-};
+// Pixels exactly on a shared edge are drawn by both triangles instead of by neither.
+constexpr double kSpanEps = 1e-9;
+
+void CheckLinks(const Mesh& mesh, const char* caller) {
+  if (mesh.vertex_link.size() != mesh.vertices.size()) {
+    throw std::invalid_argument(std::string(caller) + ": mesh has " +
+                                std::to_string(mesh.vertices.size()) + " vertices but " +
+                                std::to_string(mesh.vertex_link.size()) + " vertex links");
+  }
+}
+
+}  // namespace
 
 ProjectedVertex ProjectVertex(const Camera& camera, const Eigen::Vector3f& world) {
   const Eigen::Vector3d x = world.cast<double>();
@@ -33,13 +40,62 @@ ProjectedVertex ProjectVertex(const Camera& camera, const Eigen::Vector3f& world
   return p;
 }
 
-void CheckLinks(const Mesh& mesh, const char* caller) {
-  if (mesh.vertex_link.size() != mesh.vertices.size()) {
-    throw std::invalid_argument(std::string(caller) + ": mesh has " +
-                                std::to_string(mesh.vertices.size()) + " vertices but " +
-                                std::to_string(mesh.vertex_link.size()) + " vertex links");
-  }
+TriangleScan::TriangleScan(double x0, double y0, double x1, double y1, double x2, double y2,
+                           int cols, int rows) {
+  // Clamp in floating point before converting: vertices just in front of the camera plane
+  // project to coordinates far outside the int range. Tested first because most triangles of
+  // the low-res occlusion z-buffer enclose no pixel centre at all.
+  bx0_ = std::max(0.0, std::ceil(std::min({x0, x1, x2})));
+  bx1_ = std::min(cols - 1.0, std::floor(std::max({x0, x1, x2})));
+  if (!(bx0_ <= bx1_)) return;
+  by0_ = std::max(0.0, std::ceil(std::min({y0, y1, y2})));
+  by1_ = std::min(rows - 1.0, std::floor(std::max({y0, y1, y2})));
+  if (!(by0_ <= by1_)) return;
+  const double area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0);
+  if (!(std::abs(area) > 1e-12)) return;  // degenerate (or NaN): covers no pixel centre
+  // Dividing by the signed area makes the coordinates positive inside whatever the winding.
+  const double inv_area = 1.0 / area;
+  a[0] = -(y2 - y1) * inv_area, a[1] = -(y0 - y2) * inv_area, a[2] = -(y1 - y0) * inv_area;
+  b[0] = (x2 - x1) * inv_area, b[1] = (x0 - x2) * inv_area, b[2] = (x1 - x0) * inv_area;
+  c[0] = ((y2 - y1) * x1 - (x2 - x1) * y1) * inv_area;
+  c[1] = ((y0 - y2) * x2 - (x0 - x2) * y2) * inv_area;
+  c[2] = ((y1 - y0) * x0 - (x1 - x0) * y0) * inv_area;
+  // Reciprocals, so the per-row span needs no division (a zero stays a flag: inf * 0 unused).
+  for (int k = 0; k < 3; ++k) inv_a_[k] = a[k] != 0 ? 1.0 / a[k] : 0.0;
+  empty_ = false;
 }
+
+cv::Rect TriangleScan::box() const {
+  if (empty_) return cv::Rect();
+  return cv::Rect(static_cast<int>(bx0_), static_cast<int>(by0_), static_cast<int>(bx1_ - bx0_) + 1,
+                  static_cast<int>(by1_ - by0_) + 1);
+}
+
+// The row of the bounding box is reduced analytically to the span where all three (linear)
+// barycentric coordinates are >= 0, so no time goes to testing empty pixels.
+bool TriangleScan::Row(int y, int* xs, int* xe, double r[3]) const {
+  double lo = bx0_, hi = bx1_;
+  bool empty = false;
+  for (int k = 0; k < 3; ++k) {
+    r[k] = b[k] * y + c[k];
+    if (a[k] > 0) {
+      lo = std::max(lo, -r[k] * inv_a_[k]);
+    } else if (a[k] < 0) {
+      hi = std::min(hi, -r[k] * inv_a_[k]);
+    } else if (r[k] < 0) {
+      empty = true;
+    }
+  }
+  if (empty) return false;
+  lo = std::ceil(lo - kSpanEps);
+  hi = std::floor(hi + kSpanEps);
+  if (lo > hi) return false;
+  *xs = static_cast<int>(lo);
+  *xe = static_cast<int>(hi);
+  return true;
+}
+
+namespace {
 
 // Scan-converts every triangle whose three vertices are in front of the camera into `depth`
 // (pre-filled with +inf, size (height / scale_down, width / scale_down)), and into `labels` /
@@ -47,11 +103,9 @@ void CheckLinks(const Mesh& mesh, const char* caller) {
 // out. Positions `pv` are in full-resolution pixels; a pixel
 // centre u' of the reduced image sits at full-resolution u = (u' + 0.5) s - 0.5.
 //
-// Each row of a triangle's bounding box is reduced analytically to the span where all three
-// (linear) barycentric coordinates are >= 0, so no time goes to testing empty pixels, and depth
-// and barycentrics are stepped linearly along the span. Depth is interpolated linearly in image
-// space rather than perspective-correctly: the error is second order in the triangle's depth
-// range over its distance, negligible for body-mesh triangles a few cm across at metres.
+// Coverage is TriangleScan's; depth and barycentrics are stepped linearly along each span.
+// Depth is interpolated linearly in image space rather than perspective-correctly: the error is
+// second order in the triangle's depth range over its distance, negligible for body-mesh triangles a few cm across at metres.
 void RasterizeProjected(const Mesh& mesh, const std::vector<ProjectedVertex>& pv, int scale_down,
                         const uint8_t* skip, cv::Mat* depth, cv::Mat* labels, cv::Mat* normals) {
   const int rows = depth->rows;
@@ -59,8 +113,6 @@ void RasterizeProjected(const Mesh& mesh, const std::vector<ProjectedVertex>& pv
   if (rows == 0 || cols == 0) return;
   const double inv_s = 1.0 / scale_down;
   const double offset = 0.5 * inv_s - 0.5;  // u' = u / s + offset
-  // Pixels exactly on a shared edge are drawn by both triangles instead of by neither.
-  constexpr double kSpanEps = 1e-9;
 
   for (size_t f = 0; f < mesh.triangles.size(); ++f) {
     if (skip != nullptr && skip[f]) continue;
@@ -72,29 +124,11 @@ void RasterizeProjected(const Mesh& mesh, const std::vector<ProjectedVertex>& pv
     const double x0 = p0.u * inv_s + offset, y0 = p0.v * inv_s + offset;
     const double x1 = p1.u * inv_s + offset, y1 = p1.v * inv_s + offset;
     const double x2 = p2.u * inv_s + offset, y2 = p2.v * inv_s + offset;
-    // Clamp in floating point before converting: vertices just in front of the camera plane
-    // project to coordinates far outside the int range. Tested first because most triangles of
-    // the low-res occlusion z-buffer enclose no pixel centre at all.
-    const double bx0 = std::max(0.0, std::ceil(std::min({x0, x1, x2})));
-    const double bx1 = std::min(cols - 1.0, std::floor(std::max({x0, x1, x2})));
-    if (!(bx0 <= bx1)) continue;
-    const double by0 = std::max(0.0, std::ceil(std::min({y0, y1, y2})));
-    const double by1 = std::min(rows - 1.0, std::floor(std::max({y0, y1, y2})));
-    if (!(by0 <= by1)) continue;
-    const double area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0);
-    if (!(std::abs(area) > 1e-12)) continue;  // degenerate (or NaN): covers no pixel centre
-
-    // Barycentric coordinate w_i(x, y) = a[i] x + b[i] y + c[i]; dividing by the signed area
-    // makes them positive inside whatever the winding.
-    const double inv_area = 1.0 / area;
-    const double a[3] = {-(y2 - y1) * inv_area, -(y0 - y2) * inv_area, -(y1 - y0) * inv_area};
-    const double b[3] = {(x2 - x1) * inv_area, (x0 - x2) * inv_area, (x1 - x0) * inv_area};
-    const double c[3] = {((y2 - y1) * x1 - (x2 - x1) * y1) * inv_area,
-                         ((y0 - y2) * x2 - (x0 - x2) * y2) * inv_area,
-                         ((y1 - y0) * x0 - (x1 - x0) * y0) * inv_area};
-    // Reciprocals, so the per-row span needs no division (a zero stays a flag: inf * 0 unused).
-    double inv_a[3];
-    for (int k = 0; k < 3; ++k) inv_a[k] = a[k] != 0 ? 1.0 / a[k] : 0.0;
+    const TriangleScan scan(x0, y0, x1, y1, x2, y2, cols, rows);
+    if (scan.empty()) continue;
+    const double* a = scan.a;
+    const double* b = scan.b;
+    const double* c = scan.c;
     const double za = a[0] * p0.z + a[1] * p1.z + a[2] * p2.z;
     const double zb = b[0] * p0.z + b[1] * p1.z + b[2] * p2.z;
     const double zc = c[0] * p0.z + c[1] * p1.z + c[2] * p2.z;
@@ -114,26 +148,10 @@ void RasterizeProjected(const Mesh& mesh, const std::vector<ProjectedVertex>& pv
       normal = cv::Vec3f(n.x(), n.y(), n.z());
     }
 
-    for (int y = static_cast<int>(by0); y <= static_cast<int>(by1); ++y) {
-      double lo = bx0, hi = bx1;
+    for (int y = scan.y_begin(); y <= scan.y_end(); ++y) {
       double r[3];
-      bool empty = false;
-      for (int k = 0; k < 3; ++k) {
-        r[k] = b[k] * y + c[k];
-        if (a[k] > 0) {
-          lo = std::max(lo, -r[k] * inv_a[k]);
-        } else if (a[k] < 0) {
-          hi = std::min(hi, -r[k] * inv_a[k]);
-        } else if (r[k] < 0) {
-          empty = true;
-        }
-      }
-      if (empty) continue;
-      lo = std::ceil(lo - kSpanEps);
-      hi = std::floor(hi + kSpanEps);
-      if (lo > hi) continue;
-      const int xs = static_cast<int>(lo);
-      const int xe = static_cast<int>(hi);
+      int xs = 0, xe = -1;
+      if (!scan.Row(y, &xs, &xe, r)) continue;
       float* depth_row = depth->ptr<float>(y);
       int* label_row = labels != nullptr ? labels->ptr<int>(y) : nullptr;
       cv::Vec3f* normal_row = normals != nullptr ? normals->ptr<cv::Vec3f>(y) : nullptr;

@@ -1,5 +1,7 @@
 #include "synth_internal.h"
 
+#include "mocap/render.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -136,72 +138,20 @@ void VertexNormals(const Mesh& mesh, std::vector<Eigen::Vector3f>* normals) {
   }
 }
 
-namespace {
-
-struct ProjectedVertex {
-  double u = 0, v = 0, inv_z = 0;
-  bool valid = false;
-};
-
-void ProjectVertices(const std::vector<Eigen::Vector3f>& points, const Camera& cam,
-                     std::vector<ProjectedVertex>* out) {
-  out->resize(points.size());
-  for (size_t i = 0; i < points.size(); ++i) {
-    const Eigen::Vector3d x = points[i].cast<double>();
-    ProjectedVertex& p = (*out)[i];
-    Eigen::Vector2d uv;
-    p.valid = cam.Project(x, &uv);
-    if (!p.valid) continue;
-    p.u = uv.x();
-    p.v = uv.y();
-    p.inv_z = 1.0 / (cam.R.row(2).dot(x) + cam.T.z());
-  }
-}
-
-// Calls pixel(x, y, w0, w1, w2) for every pixel centre inside the triangle (pixel (0, 0) is the
-// centre of the top-left pixel) with its barycentric coordinates, and grows `box` by the
-// triangle's clipped bounding box.
-template <typename PixelFn>
-void ScanTriangle(const ProjectedVertex& a, const ProjectedVertex& b, const ProjectedVertex& c,
-                  int width, int height, cv::Rect* box, PixelFn&& pixel) {
-  const double area = (b.u - a.u) * (c.v - a.v) - (c.u - a.u) * (b.v - a.v);
-  if (!(std::abs(area) > 1e-12)) return;
-  // Clamp in floating point first: vertices just in front of the camera project far away.
-  const double x_lo = std::max(0.0, std::ceil(std::min({a.u, b.u, c.u})));
-  const double x_hi = std::min(width - 1.0, std::floor(std::max({a.u, b.u, c.u})));
-  const double y_lo = std::max(0.0, std::ceil(std::min({a.v, b.v, c.v})));
-  const double y_hi = std::min(height - 1.0, std::floor(std::max({a.v, b.v, c.v})));
-  if (x_lo > x_hi || y_lo > y_hi) return;
-  const double inv_area = 1.0 / area;
-  for (int y = static_cast<int>(y_lo); y <= static_cast<int>(y_hi); ++y) {
-    for (int x = static_cast<int>(x_lo); x <= static_cast<int>(x_hi); ++x) {
-      const double w1 = ((x - a.u) * (c.v - a.v) - (c.u - a.u) * (y - a.v)) * inv_area;
-      const double w2 = ((b.u - a.u) * (y - a.v) - (x - a.u) * (b.v - a.v)) * inv_area;
-      const double w0 = 1.0 - w1 - w2;
-      if (w0 < 0 || w1 < 0 || w2 < 0) continue;
-      pixel(x, y, w0, w1, w2);
-    }
-  }
-  *box |= cv::Rect(static_cast<int>(x_lo), static_cast<int>(y_lo),
-                   static_cast<int>(x_hi - x_lo) + 1, static_cast<int>(y_hi - y_lo) + 1);
-}
-
-}  // namespace
-
 // Darkens the floor where the body's shadow falls: body vertices cast along the light onto
 // z = 0, the triangles filled, the mask blurred into a soft shadow.
 void ApplyShadow(const Scene& scene, int camera, const Mesh& posed,
                  const std::vector<Eigen::Vector3f>& shadow_points, cv::Mat* image) {
   const Camera& cam = scene.cameras[camera];
-  std::vector<ProjectedVertex> pv;
-  ProjectVertices(shadow_points, cam, &pv);
+  std::vector<ProjectedVertex> pv(shadow_points.size());
+  for (size_t i = 0; i < pv.size(); ++i) pv[i] = ProjectVertex(cam, shadow_points[i]);
   cv::Mat mask = cv::Mat::zeros(cam.height, cam.width, CV_32F);
   cv::Rect box;
   for (const Eigen::Vector3i& t : posed.triangles) {
     const ProjectedVertex &a = pv[t[0]], &b = pv[t[1]], &c = pv[t[2]];
     if (!a.valid || !b.valid || !c.valid) continue;
-    ScanTriangle(a, b, c, cam.width, cam.height, &box,
-                 [&mask](int x, int y, double, double, double) { mask.at<float>(y, x) = 1.0f; });
+    box |= ScanTriangle(a.u, a.v, b.u, b.v, c.u, c.v, cam.width, cam.height,
+                        [&mask](int x, int y, double, double, double) { mask.at<float>(y, x) = 1.0f; });
   }
   if (box.area() == 0) return;
   // The penumbra: ~50 mm at ~4 m, in pixels of this camera.
@@ -230,8 +180,8 @@ void DrawBody(const Scene& scene, int camera, const Mesh& posed,
               const std::vector<Eigen::Vector3f>& normals, cv::Mat* image) {
   const Camera& cam = scene.cameras[camera];
   const cv::Mat& limit = scene.backgrounds[camera].depth;
-  std::vector<ProjectedVertex> pv;
-  ProjectVertices(posed.vertices, cam, &pv);
+  std::vector<ProjectedVertex> pv(posed.vertices.size());
+  for (size_t i = 0; i < pv.size(); ++i) pv[i] = ProjectVertex(cam, posed.vertices[i]);
   cv::Mat depth(cam.height, cam.width, CV_32F, cv::Scalar(std::numeric_limits<float>::infinity()));
   cv::Mat face(cam.height, cam.width, CV_32S, cv::Scalar(-1));
   cv::Mat bary(cam.height, cam.width, CV_32FC2);
@@ -240,17 +190,18 @@ void DrawBody(const Scene& scene, int camera, const Mesh& posed,
     const Eigen::Vector3i& t = posed.triangles[f];
     const ProjectedVertex &a = pv[t[0]], &b = pv[t[1]], &c = pv[t[2]];
     if (!a.valid || !b.valid || !c.valid) continue;
-    ScanTriangle(a, b, c, cam.width, cam.height, &box,
-                 [&](int x, int y, double w0, double w1, double w2) {
-                   // Perspective-correct: interpolate 1/z and attribute/z linearly.
-                   const double inv_z = w0 * a.inv_z + w1 * b.inv_z + w2 * c.inv_z;
-                   const float z = static_cast<float>(1.0 / inv_z);
-                   if (z >= depth.at<float>(y, x) || z >= limit.at<float>(y, x)) return;
-                   depth.at<float>(y, x) = z;
-                   face.at<int>(y, x) = f;
-                   bary.at<cv::Vec2f>(y, x) = cv::Vec2f(static_cast<float>(w1 * b.inv_z / inv_z),
-                                                        static_cast<float>(w2 * c.inv_z / inv_z));
-                 });
+    const double a_inv_z = 1.0 / a.z, b_inv_z = 1.0 / b.z, c_inv_z = 1.0 / c.z;
+    box |= ScanTriangle(a.u, a.v, b.u, b.v, c.u, c.v, cam.width, cam.height,
+                        [&](int x, int y, double w0, double w1, double w2) {
+                          // Perspective-correct: interpolate 1/z and attribute/z linearly.
+                          const double inv_z = w0 * a_inv_z + w1 * b_inv_z + w2 * c_inv_z;
+                          const float z = static_cast<float>(1.0 / inv_z);
+                          if (z >= depth.at<float>(y, x) || z >= limit.at<float>(y, x)) return;
+                          depth.at<float>(y, x) = z;
+                          face.at<int>(y, x) = f;
+                          bary.at<cv::Vec2f>(y, x) = cv::Vec2f(static_cast<float>(w1 * b_inv_z / inv_z),
+                                                               static_cast<float>(w2 * c_inv_z / inv_z));
+                        });
   }
   const Eigen::Vector3f light = scene.lighting.direction.cast<float>();
   const float ambient = scene.lighting.ambient, diffuse = scene.lighting.diffuse;

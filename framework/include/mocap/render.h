@@ -10,6 +10,62 @@
 
 namespace mocap {
 
+// One vertex as seen by a camera: pixel position (distortion applied) and camera-space depth z
+// (mm). `valid` is false when the point is at or behind the camera plane.
+struct ProjectedVertex {
+  double u = 0, v = 0, z = 0;
+  bool valid = false;
+};
+ProjectedVertex ProjectVertex(const Camera& camera, const Eigen::Vector3f& world);
+
+// The scan conversion every rasterizer of the project uses (RasterizeMesh, the contour
+// z-buffer, the synthesizer's body and shadow): the pixel centres covered by one triangle given
+// in pixel coordinates of a cols x rows image, pixel (x, y)'s centre at (x, y). A centre is
+// covered when its three barycentric coordinates are >= 0, up to 1e-9 px along the row, so that
+// a centre exactly on an edge shared by two triangles is drawn by both rather than by neither.
+// Degenerate triangles (|signed area| <= 1e-12 px^2, or NaN) and triangles whose bounding box
+// holds no pixel centre of the image cover nothing.
+class TriangleScan {
+ public:
+  TriangleScan(double x0, double y0, double x1, double y1, double x2, double y2, int cols, int rows);
+  bool empty() const { return empty_; }
+  // The triangle's bounding box clipped to the image (empty Rect when empty()).
+  cv::Rect box() const;
+  int y_begin() const { return static_cast<int>(by0_); }
+  int y_end() const { return static_cast<int>(by1_); }  // inclusive
+  // The covered span [*xs, *xe] of row y (false: none), and r[k] = b[k] y + c[k], so that
+  // w_k(x, y) = a[k] x + r[k].
+  bool Row(int y, int* xs, int* xe, double r[3]) const;
+  // Barycentric coordinate w_k(x, y) = a[k] x + b[k] y + c[k], positive inside whatever the
+  // winding (w_k is 1 at vertex k).
+  double a[3], b[3], c[3];
+
+ private:
+  double bx0_ = 0, bx1_ = -1, by0_ = 0, by1_ = -1;
+  double inv_a_[3] = {0, 0, 0};
+  bool empty_ = true;
+};
+
+// Calls pixel(x, y, w0, w1, w2) for every covered pixel centre (TriangleScan) with its
+// barycentric coordinates (w2 = 1 - w0 - w1), row by row; returns TriangleScan::box().
+template <typename PixelFn>
+cv::Rect ScanTriangle(double x0, double y0, double x1, double y1, double x2, double y2, int cols,
+                      int rows, PixelFn&& pixel) {
+  const TriangleScan scan(x0, y0, x1, y1, x2, y2, cols, rows);
+  if (scan.empty()) return cv::Rect();
+  double r[3];
+  int xs = 0, xe = -1;
+  for (int y = scan.y_begin(); y <= scan.y_end(); ++y) {
+    if (!scan.Row(y, &xs, &xe, r)) continue;
+    for (int x = xs; x <= xe; ++x) {
+      const double w0 = scan.a[0] * x + r[0];
+      const double w1 = scan.a[1] * x + r[1];
+      pixel(x, y, w0, w1, 1.0 - w0 - w1);
+    }
+  }
+  return scan.box();
+}
+
 // Per-pixel result of rasterizing a mesh. Depth is camera z in mm (+inf where empty); `labels`
 // holds the link of the visible surface (argmax over the triangle's vertex links, by the
 // barycentric nearest vertex), -1 where empty. `normals` (optional) are world-space unit
