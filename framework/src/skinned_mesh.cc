@@ -840,4 +840,79 @@ void SkinVertices(const SkinnedMesh& mesh, const std::vector<Eigen::Isometry3d>&
   }
 }
 
+namespace {
+
+int LinkNamed(const std::vector<std::string>& link_names, const std::string& name) {
+  const auto it = std::find(link_names.begin(), link_names.end(), name);
+  return it == link_names.end() ? -1 : static_cast<int>(it - link_names.begin());
+}
+
+}  // namespace
+
+int BoneLink(const std::string& bone, const std::vector<std::string>& link_names) {
+  static const std::map<std::string, std::string> kTable = [] {
+    std::map<std::string, std::string> m = {
+        {"Hips", "torso"}, {"LowerBack", "torso"}, {"Spine", "torso"}, {"Spine1", "torso"},
+        {"Neck", "head"},  {"Neck1", "head"},      {"Head", "head"}};
+    for (const std::string side : {"Left", "Right"}) {
+      const std::string l = side == "Left" ? "left_" : "right_";
+      m[side + "Shoulder"] = "torso";
+      m[side + "Arm"] = l + "upper_arm";
+      m[side + "ForeArm"] = l + "lower_arm";
+      m[side + "Hand"] = l + "lower_arm";
+      m[side + "UpLeg"] = l + "upper_leg";
+      m[side + "Leg"] = l + "lower_leg";
+      m[side + "Foot"] = l + "foot";
+      m[side + "ToeBase"] = l + "foot";
+    }
+    return m;
+  }();
+  const auto it = kTable.find(bone);
+  const std::string link = it != kTable.end() ? it->second : bone;
+  const int index = LinkNamed(link_names, link);
+  if (index >= 0) return index;
+  for (const std::string side : {"left_", "right_"}) {
+    if (link == side + "foot") return LinkNamed(link_names, side + "lower_leg");
+  }
+  return -1;
+}
+
+std::vector<int> BoneLinks(const SkinnedMesh& mesh, const std::vector<std::string>& link_names,
+                           const std::map<std::string, int>& overrides) {
+  const int torso = std::max(0, LinkNamed(link_names, "torso"));
+  std::vector<int> links;
+  links.reserve(mesh.bones.size());
+  for (const SkinBone& bone : mesh.bones) {  // parents first
+    int l = -1;
+    if (auto o = overrides.find(bone.name); o != overrides.end()) {
+      l = o->second;
+    } else {
+      l = BoneLink(bone.name, link_names);
+    }
+    if (l < 0) l = bone.parent >= 0 ? links[bone.parent] : torso;
+    links.push_back(l);
+  }
+  return links;
+}
+
+bool HeadTop(const std::vector<Eigen::Vector3d>& head_points, const Eigen::Vector3d& neck,
+             const Eigen::Vector3d& up, Eigen::Vector3d* axis, double* length) {
+  if (head_points.empty()) return false;
+  double highest = -std::numeric_limits<double>::infinity();
+  for (const auto& p : head_points) highest = std::max(highest, (p - neck).dot(up));
+  Eigen::Vector3d cap = Eigen::Vector3d::Zero();
+  int count = 0;
+  for (const auto& p : head_points) {
+    const Eigen::Vector3d d = p - neck;
+    if (d.dot(up) >= highest - 15.0) {
+      cap += d;
+      ++count;
+    }
+  }
+  *axis = (cap / count).normalized();
+  *length = 0;
+  for (const auto& p : head_points) *length = std::max(*length, (p - neck).dot(*axis));
+  return true;
+}
+
 }  // namespace mocap

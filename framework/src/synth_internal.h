@@ -18,6 +18,7 @@
 
 #include "mocap/body_model.h"
 #include "mocap/camera.h"
+#include "mocap/skinned_mesh.h"
 #include "mocap/synth.h"
 #include "mocap/types.h"
 #include "synth_random.h"
@@ -229,6 +230,10 @@ void RenderSequence(Scene& scene, const SynthOptions& options, const std::string
                     const std::function<void(int frame, Mesh* posed)>& pose,
                     std::vector<Endpoints> endpoints, std::vector<State> states,
                     const std::string& name, const nlohmann::json& extra);
+
+// The rest surface of `mesh` labelled as the synthesizer renders it: each vertex's link is that
+// of its dominant bone (BoneLinks, skinned_mesh.h, the skinned_mesh plugin's rule).
+Mesh MocapRestMesh(const SkinnedMesh& mesh, const std::vector<std::string>& link_names);
 
 // A BVH clip (options.mocap) driving a skinned mesh, rendered by RenderSequence.
 void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const std::string& out_dir,

@@ -20,36 +20,6 @@ namespace {
 // ---- Real motion capture: a BVH clip drives a skinned mesh -----------------------------------
 
 
-bool StartsWith(const std::string& s, const std::string& prefix) { return s.rfind(prefix, 0) == 0; }
-bool Contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
-
-// The tracking link a mesh bone belongs to (for clothing and labels): by name, for the CMU /
-// MakeHuman rig and for the generated mesh, whose bones are named after the links.
-int BoneLink(const std::string& bone, const std::vector<std::string>& link_names) {
-  for (size_t l = 0; l < link_names.size(); ++l) {
-    if (bone == link_names[l]) return static_cast<int>(l);
-  }
-  const std::string side = StartsWith(bone, "Left") ? "left_" : StartsWith(bone, "Right") ? "right_" : "";
-  std::string link = "torso";
-  if (Contains(bone, "Head") || Contains(bone, "Neck")) link = "head";
-  else if (!side.empty() && (Contains(bone, "ForeArm") || Contains(bone, "Hand") || Contains(bone, "Finger") ||
-                             Contains(bone, "Thumb") || Contains(bone, "Elbow") || Contains(bone, "Wrist")))
-    link = side + "lower_arm";
-  else if (!side.empty() && (Contains(bone, "Arm") || (Contains(bone, "Shoulder") && !Contains(bone, "Collar"))))
-    link = side + "upper_arm";
-  else if (!side.empty() && (Contains(bone, "Foot") || Contains(bone, "Toe") || Contains(bone, "Ankle")))
-    link = side + "foot";
-  else if (!side.empty() && (Contains(bone, "UpLeg") || Contains(bone, "Hip")))
-    link = side + "upper_leg";
-  else if (!side.empty() && (Contains(bone, "Leg") || Contains(bone, "Knee")))
-    link = side + "lower_leg";
-  for (size_t l = 0; l < link_names.size(); ++l) {
-    if (link == link_names[l]) return static_cast<int>(l);
-  }
-  if (Contains(link, "foot")) return BoneLink(side + "lower_leg", link_names);  // a model without feet
-  return 0;
-}
-
 // Mesh bone -> clip joint. The MakeHuman rig uses CMU names; the Boxing_Toes clip has its own.
 std::map<std::string, std::string> DefaultJointMap(const SkinnedMesh& mesh, const BvhClip& clip) {
   const bool cmu_clip = clip.JointIndex("LeftUpLeg") >= 0;
@@ -82,10 +52,16 @@ std::map<std::string, std::string> DefaultJointMap(const SkinnedMesh& mesh, cons
   return map;
 }
 
-// Builds the per-bone skinning transforms of every frame: bone b follows its clip joint j,
-
 }  // namespace
 
+Mesh MocapRestMesh(const SkinnedMesh& mesh, const std::vector<std::string>& link_names) {
+  const std::vector<int> bone_link = BoneLinks(mesh, link_names);
+  Mesh rest = mesh.mesh;
+  for (int& l : rest.vertex_link) l = bone_link[l];
+  return rest;
+}
+
+// Builds the per-bone skinning transforms of every frame: bone b follows its clip joint j,
 //   M_b(t) = T(p_j(t)) * R_j(t) R_j(rest)^-1 * Q_b * T(-head_b),
 // where Q_b turns the mesh's rest bone direction (A-pose) onto the clip's rest direction (the
 // T-pose of zero channels): the rest-pose correction. Unmapped bones follow their parent.
@@ -191,10 +167,7 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
     for (auto& g : globals[f]) g.pretranslate(shift);
   }
   // Labels and look: each vertex's dominant bone -> its tracking link.
-  std::vector<int> bone_link(nb);
-  for (int b = 0; b < nb; ++b) bone_link[b] = BoneLink(mesh.bones[b].name, link_names);
-  Mesh rest_mesh = mesh.mesh;
-  for (int& l : rest_mesh.vertex_link) l = bone_link[l];
+  const Mesh rest_mesh = MocapRestMesh(mesh, link_names);
   scene.look = MakeBodyLook(rest_mesh, link_names,
                             std::vector<Eigen::Isometry3d>(link_names.size(), Eigen::Isometry3d::Identity()),
                             options);
@@ -215,9 +188,8 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
     if (posed->triangles.size() != rest_mesh.triangles.size()) *posed = rest_mesh;
     SkinVertices(mesh, m, posed);
   };
-  // The top of the head (headDistal) is the rendered head's, by the skinned_mesh model's rule:
-  // the head axis runs from the neck to the mean of the head vertices within 15 mm of the top
-  // (along the clip's neck -> Head_End direction), the length to the farthest vertex along it.
+  // The top of the head (headDistal) is the rendered head's, by the skinned_mesh model's rule
+  // (HeadTop, skinned_mesh.h), "up" along the clip's neck -> Head_End direction.
   // The clip's Head_End is where the BVH conversion ended its head bone, which after the mesh's
   // uniform scaling lies inside the rendered head (with the MakeHuman body 65-70 mm below its
   // top on the CMU clips, 15 mm on Boxing_Toes); HumanEva's headDistal is the top of the
@@ -233,23 +205,11 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
       if (!neck.allFinite() || !top.allFinite()) continue;
       head.clear();
       for (size_t v = 0; v < posed.vertices.size(); ++v) {
-        if (posed.vertex_link[v] == head_link) head.push_back(posed.vertices[v].cast<double>() - neck);
+        if (posed.vertex_link[v] == head_link) head.push_back(posed.vertices[v].cast<double>());
       }
-      if (head.empty()) continue;
-      const Eigen::Vector3d up = (top - neck).normalized();
-      double highest = -std::numeric_limits<double>::infinity();
-      for (const auto& p : head) highest = std::max(highest, p.dot(up));
-      Eigen::Vector3d cap = Eigen::Vector3d::Zero();
-      int count = 0;
-      for (const auto& p : head) {
-        if (p.dot(up) >= highest - 15.0) {
-          cap += p;
-          ++count;
-        }
-      }
-      const Eigen::Vector3d axis = (cap / count).normalized();
+      Eigen::Vector3d axis;
       double length = 0;
-      for (const auto& p : head) length = std::max(length, p.dot(axis));
+      if (!HeadTop(head, neck, (top - neck).normalized(), &axis, &length)) continue;
       head_top_offset += (length - (top - neck).norm()) / nf;
       endpoints[f].col(kHeadDistal) = neck + length * axis;
     }

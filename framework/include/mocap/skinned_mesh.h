@@ -4,6 +4,7 @@
 // facing +y with its right side at +x (skeleton.h).
 #pragma once
 
+#include <map>
 #include <string>
 #include <utility>
 #include <vector>
@@ -48,6 +49,39 @@ SkinnedMesh GenerateSkinnedMesh(const SkeletonBodyModel& skeleton, int segments 
 // keeping weights (averaged over merged vertices), outward winding, and rebuilding edges.
 // Returns the mesh unchanged when it has no more than `target_triangles` (or target <= 0).
 SkinnedMesh Decimate(const SkinnedMesh& mesh, int target_triangles);
+
+// The tracking link of a mesh bone, the one rule for the skinned_mesh plugin and the mocap
+// synthesizer (README "Body models"). The built-in table covers the CMU names that the MakeHuman
+// "CMU compliant" rig uses (and CMU BVH files):
+//   Hips, LowerBack, Spine, Spine1           -> torso (the tracker's torso is one rigid link)
+//   LeftShoulder / RightShoulder (collars)   -> torso
+//   Neck, Neck1, Head                        -> head
+//   LeftArm                                  -> left_upper_arm
+//   LeftForeArm, LeftHand                    -> left_lower_arm (no wrist DOF: the hand rides on
+//                                               the forearm; fingers and thumb inherit it)
+//   LeftUpLeg                                -> left_upper_leg
+//   LeftLeg                                  -> left_lower_leg
+//   LeftFoot, LeftToeBase                    -> left_foot
+//   and the same for Right.
+// A bone named like a link maps to it (the generated mesh). A foot (by the table or named
+// left_foot / right_foot) goes to the lower leg of its side when `link_names` has no foot
+// (a model without ankles). Returns the index into `link_names`, or -1 for a bone the rule does
+// not cover (LHipJoint, LThumb, LeftFingerBase, LeftHandFinger1, ...: see BoneLinks).
+int BoneLink(const std::string& bone, const std::vector<std::string>& link_names);
+
+// Every bone's link (parents first, as SkinnedMesh::bones): `overrides` (bone name -> link index,
+// the plugin's bone_map) first, then BoneLink; a bone neither covers inherits its parent's link,
+// a root bone goes to the torso (link "torso", else 0).
+std::vector<int> BoneLinks(const SkinnedMesh& mesh, const std::vector<std::string>& link_names,
+                           const std::map<std::string, int>& overrides = {});
+
+// The top of a head, the one rule for the skinned_mesh plugin (the fitted head length) and the
+// mocap synthesizer (the ground-truth headDistal): the head axis runs from `neck` to the mean of
+// the head's points within 15 mm of the highest along `up` (unit), its length is the farthest
+// extent of the points along that axis. The top is neck + *length * *axis. False (outputs
+// untouched) when `head_points` is empty.
+bool HeadTop(const std::vector<Eigen::Vector3d>& head_points, const Eigen::Vector3d& neck,
+             const Eigen::Vector3d& up, Eigen::Vector3d* axis, double* length);
 
 // Linear blend skinning: v' = sum_b w_b M_b v, with M_b the transform from the rest pose to
 // the posed bone b (world frame, mm), one per bone. Writes positions into `posed`; when its

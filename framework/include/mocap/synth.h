@@ -21,7 +21,7 @@ namespace mocap {
 
 // Bump whenever the pictures or ground truth that the same options produce change: a sequence
 // folder made by another version is then synthesized again instead of being reused.
-constexpr int kSynthVersion = 4;
+constexpr int kSynthVersion = 5;  // 5: mocap clothing and labels by BoneLinks (skinned_mesh.h)
 
 struct SynthOptions {
   int frames = 100;

@@ -36,38 +36,8 @@ namespace {
 constexpr double kDeg = M_PI / 180.0;
 
 
-// Many mesh bones map onto one tracking link. The built-in table covers the CMU names that
-// the MakeHuman "CMU compliant" rig uses (and CMU BVH files):
-//   Hips, LowerBack, Spine, Spine1           -> torso (the tracker's torso is one rigid link)
-//   LeftShoulder / RightShoulder (collars)   -> torso
-//   Neck, Neck1, Head                        -> head
-//   LeftArm                                  -> left_upper_arm
-//   LeftForeArm, LeftHand                    -> left_lower_arm (no wrist DOF: the hand rides on
-//                                               the forearm; fingers and thumb inherit it)
-//   LeftUpLeg                                -> left_upper_leg
-//   LeftLeg                                  -> left_lower_leg
-//   LeftFoot, LeftToeBase                    -> left_foot (left_lower_leg without ankles)
-//   and the same for Right.
-// A bone named like a link maps to it (the generated mesh). Any other bone (LHipJoint,
-// LThumb, LeftFingerBase, LeftHandFinger1, ...) inherits its parent's link; a root bone
-// that is not in the table goes to the torso. The "bone_map" option overrides entries.
-std::map<std::string, std::string> DefaultBoneMap(bool ankles) {
-  std::map<std::string, std::string> m = {
-      {"Hips", "torso"}, {"LowerBack", "torso"}, {"Spine", "torso"}, {"Spine1", "torso"},
-      {"Neck", "head"},  {"Neck1", "head"},      {"Head", "head"}};
-  for (const std::string side : {"Left", "Right"}) {
-    const std::string l = side == "Left" ? "left_" : "right_";
-    m[side + "Shoulder"] = "torso";
-    m[side + "Arm"] = l + "upper_arm";
-    m[side + "ForeArm"] = l + "lower_arm";
-    m[side + "Hand"] = l + "lower_arm";
-    m[side + "UpLeg"] = l + "upper_leg";
-    m[side + "Leg"] = l + "lower_leg";
-    m[side + "Foot"] = l + (ankles ? "foot" : "lower_leg");
-    m[side + "ToeBase"] = l + (ankles ? "foot" : "lower_leg");
-  }
-  return m;
-}
+// Many mesh bones map onto one tracking link: BoneLinks (skinned_mesh.h), the rule the mocap
+// synthesizer renders its clothing and labels with too; the "bone_map" option overrides entries.
 
 // The mesh's joints (world mm, rest pose) that the skeleton is fitted to; index 0 = left.
 struct MeshJoints {
@@ -162,19 +132,8 @@ void FitMeshJoints(const SkinnedMesh& skin, const std::vector<int>& bone_link,
   // Head: axis towards the top of the head, length to its highest vertex.
   const auto& hv = link_vertices[kHead];
   if (hv.empty()) where.Fail("no vertex of the mesh belongs to the head");
-  double top_height = -1e300;
-  for (const auto& p : hv) top_height = std::max(top_height, (p - j->neck).dot(z));
-  Eigen::Vector3d top_mean = Eigen::Vector3d::Zero();
-  int top_count = 0;
-  for (const auto& p : hv) {
-    if ((p - j->neck).dot(z) >= top_height - 15.0) {
-      top_mean += p;
-      ++top_count;
-    }
-  }
-  j->head_axis = (top_mean / top_count - j->neck).normalized();
   double head_length = 0;
-  for (const auto& p : hv) head_length = std::max(head_length, (p - j->neck).dot(j->head_axis));
+  HeadTop(hv, j->neck, z, &j->head_axis, &head_length);
 
   const Eigen::Matrix3d rt = j->torso.transpose();
   Eigen::Vector3d sh[2], hp[2];
@@ -401,7 +360,6 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
         b.tail += shift;
       }
 
-      std::map<std::string, std::string> table = DefaultBoneMap(ankles);
       std::map<std::string, int> user;
       if (bone_map.json().is_object()) {
         for (auto it = bone_map.json().begin(); it != bone_map.json().end(); ++it) {
@@ -420,18 +378,9 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
           user[it.key()] = l;
         }
       }
-      for (const SkinBone& bone : p.skin.bones) {  // parents first
-        int l = -1;
-        if (auto u = user.find(bone.name); u != user.end()) {
-          l = u->second;
-        } else if (auto t = table.find(bone.name); t != table.end()) {
-          l = link_index(t->second);
-        } else {
-          l = link_index(bone.name);
-        }
-        if (l < 0) l = bone.parent >= 0 ? p.bone_link[bone.parent] : static_cast<int>(kTorso);
-        p.bone_link.push_back(l);
-      }
+      std::vector<std::string> link_names;
+      for (const auto& li : links) link_names.push_back(li.name);
+      p.bone_link = BoneLinks(p.skin, link_names, user);
       FitMeshJoints(p.skin, p.bone_link, links, ankles, mesh_node, &p.joints, &p.dims);
       p.top_bone = TopBones(p.skin, p.bone_link, static_cast<int>(links.size()));
     }

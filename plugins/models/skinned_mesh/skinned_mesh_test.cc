@@ -21,6 +21,7 @@
 #include "mocap/plugin.h"
 #include "mocap/render.h"
 #include "mocap/skeleton.h"
+#include "synth_internal.h"  // the synthesizer's labelling (framework/src, private)
 #include "test_data.h"
 
 extern "C" mocap::BodyModel* mocap_create_BodyModel(const mocap::ConfigNode&);
@@ -595,6 +596,62 @@ TEST(SkinnedMeshPlugin, LabelsAreTheLinkOfTheDominantBone) {
       ASSERT_EQ(m->links()[m->RestMesh().vertex_link[v]].name, "left_lower_arm");
     } else if (bone == "LeftForeArm") {
       ASSERT_EQ(m->links()[m->RestMesh().vertex_link[v]].name, "left_upper_arm");
+    }
+  }
+}
+
+std::vector<std::string> LinkNames(const BodyModel& m) {
+  std::vector<std::string> names;
+  for (const LinkInfo& l : m.links()) names.push_back(l.name);
+  return names;
+}
+
+// The mocap synthesizer dresses and labels its mesh by the plugin's bone -> link rule: every
+// vertex of the generated mesh gets the same link from both. The synthesizer generates its mesh
+// with feet whatever the model: on a model without ankles the feet join the lower legs.
+TEST(SkinnedMeshPlugin, TheSynthesizerLinksTheGeneratedMeshsBonesAsThePlugin) {
+  for (bool ankles : {true, false}) {
+    SCOPED_TRACE(ankles ? "ankles" : "no ankles");
+    const auto m = Create({{"ankles", ankles}});
+    const auto* skeleton = dynamic_cast<const SkeletonBodyModel*>(m.get());
+    ASSERT_NE(skeleton, nullptr);
+    const std::vector<std::string> names = LinkNames(*m);
+    const SkinnedMesh generated = GenerateSkinnedMesh(*skeleton);  // what the plugin generated
+    EXPECT_EQ(synth_internal::MocapRestMesh(generated, names).vertex_link, m->RestMesh().vertex_link);
+    BodyDimensions with_feet;
+    with_feet.ankles = true;
+    const SkinnedMesh synth_mesh = GenerateSkinnedMesh(KinematicSkeleton(with_feet));
+    const Mesh labelled = synth_internal::MocapRestMesh(synth_mesh, names);
+    for (size_t v = 0; v < labelled.vertices.size(); ++v) {
+      std::string bone = synth_mesh.bones[synth_mesh.mesh.vertex_link[v]].name;
+      if (!ankles && bone == "left_foot") bone = "left_lower_leg";
+      if (!ankles && bone == "right_foot") bone = "right_lower_leg";
+      ASSERT_EQ(names[labelled.vertex_link[v]], bone) << "vertex " << v;
+    }
+  }
+}
+
+// The same on the MakeHuman rig: each of its 31 bones goes to the link of the README's table
+// (collars to the torso, thumbs and fingers with the hand), and every vertex the synthesizer
+// renders carries the plugin's label.
+TEST(SkinnedMeshPlugin, TheSynthesizerLinksTheMakeHumanBonesAsThePlugin) {
+  REQUIRE_MAKEHUMAN(path);
+  const SkinnedMesh loaded = LoadSkinnedMesh(path);
+  ASSERT_EQ(loaded.bones.size(), 31u);
+  for (bool ankles : {true, false}) {
+    SCOPED_TRACE(ankles ? "ankles" : "no ankles");
+    const auto m = Create({{"mesh", path}, {"ankles", ankles}});
+    const std::vector<std::string> names = LinkNames(*m);
+    const std::vector<int> links = BoneLinks(loaded, names);
+    for (size_t b = 0; b < loaded.bones.size(); ++b) {
+      EXPECT_EQ(names[links[b]], ExpectedLink(loaded.bones[b].name, ankles)) << loaded.bones[b].name;
+    }
+    const Mesh labelled = synth_internal::MocapRestMesh(loaded, names);
+    const Mesh& rest = m->RestMesh();
+    ASSERT_EQ(labelled.vertex_link.size(), rest.vertex_link.size());
+    for (size_t v = 0; v < rest.vertex_link.size(); ++v) {
+      ASSERT_EQ(labelled.vertex_link[v], rest.vertex_link[v])
+          << "vertex " << v << " dominated by " << loaded.bones[loaded.mesh.vertex_link[v]].name;
     }
   }
 }
