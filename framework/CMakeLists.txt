@@ -43,6 +43,12 @@ set(MOCAP_TOOLS_SOURCES
   src/provenance.cc
   src/sequence.cc
   src/synth.cc
+  src/synth_body.cc
+  src/synth_mocap.cc
+  src/synth_motion.cc
+  src/synth_options.cc
+  src/synth_room.cc
+  src/synth_sensor.cc
   src/tracker.cc
 )
 
