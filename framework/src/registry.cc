@@ -89,6 +89,7 @@ void PluginRegistry::AddLibrary(const std::string& file) {
     throw std::runtime_error(path + ": not a mocap plugin (no mocap_plugin_info symbol)");
   }
   const PluginInfo* info = lib->get<const PluginInfo*()>("mocap_plugin_info")();
+  if (info == nullptr) throw std::runtime_error(path + ": mocap_plugin_info returned no PluginInfo");
   if (info->abi_version != MOCAP_PLUGIN_ABI_VERSION) {
     throw std::runtime_error(path + ": plugin ABI version " + std::to_string(info->abi_version) +
                              ", this mocap expects " + std::to_string(MOCAP_PLUGIN_ABI_VERSION) +
@@ -96,11 +97,16 @@ void PluginRegistry::AddLibrary(const std::string& file) {
   }
   if (info->struct_size != sizeof(PluginInfo)) {
     throw std::runtime_error(path + ": PluginInfo size " + std::to_string(info->struct_size) +
-                             ", this mocap expects " + std::to_string(sizeof(PluginInfo)));
+                             ", this mocap expects " + std::to_string(sizeof(PluginInfo)) +
+                             "; rebuild the plugin against this mocap");
+  }
+  if (info->kind == nullptr || info->name == nullptr) {
+    throw std::runtime_error(path + ": PluginInfo without a " + (info->kind ? "name" : "kind"));
   }
   const std::string kind = info->kind;
   if (kind != "model" && kind != "likelihood" && kind != "search") {
-    throw std::runtime_error(path + ": unknown plugin kind \"" + kind + "\"");
+    throw std::runtime_error(path + ": unknown plugin kind \"" + kind +
+                             "\" (expected model, likelihood or search)");
   }
   const std::string factory = kind == "model" ? "mocap_create_BodyModel"
                               : kind == "likelihood" ? "mocap_create_Likelihood"
@@ -119,8 +125,9 @@ void PluginRegistry::AddLibrary(const std::string& file) {
   dlopen(path.c_str(), RTLD_LAZY | RTLD_LOCAL | RTLD_NOLOAD | RTLD_NODELETE);
   auto loaded = std::make_shared<Loaded>();
   loaded->library = lib;
-  loaded->record = PluginRecord{kind, info->name, info->summary, info->options_help,
-                                info->fingerprint, path};
+  auto text = [](const char* s) { return std::string(s ? s : ""); };  // optional fields
+  loaded->record = PluginRecord{kind, info->name, text(info->summary), text(info->options_help),
+                                text(info->fingerprint), path};
   records_.push_back(loaded->record);
   by_key_[key] = loaded;
 }
@@ -147,12 +154,15 @@ const PluginRegistry::Loaded& PluginRegistry::Get(const std::string& kind, const
 
 namespace {
 
-// The deleter keeps the library alive until the object made by it is destroyed.
+// The deleter keeps the library alive until the object made by it is destroyed. A factory that
+// returns no object is an error naming the file (callers never see a null pointer).
 template <class Interface>
 std::shared_ptr<Interface> Create(const std::shared_ptr<boost::dll::shared_library>& lib,
-                                  const std::string& symbol, const ConfigNode& options) {
+                                  const std::string& file, const std::string& symbol,
+                                  const ConfigNode& options) {
   auto factory = lib->get<Interface*(const ConfigNode&)>(symbol);
   Interface* raw = factory(options);
+  if (raw == nullptr) throw std::runtime_error(file + ": " + symbol + " returned no object");
   return std::shared_ptr<Interface>(raw, [lib](Interface* p) { delete p; });
 }
 
@@ -161,21 +171,22 @@ std::shared_ptr<Interface> Create(const std::shared_ptr<boost::dll::shared_libra
 std::shared_ptr<BodyModel> PluginRegistry::CreateModel(const std::string& name,
                                                        const ConfigNode& options,
                                                        const std::string& type_pointer) const {
-  return Create<BodyModel>(Get("model", name, type_pointer).library, "mocap_create_BodyModel", options);
+  const Loaded& l = Get("model", name, type_pointer);
+  return Create<BodyModel>(l.library, l.record.file, "mocap_create_BodyModel", options);
 }
 
 std::shared_ptr<Likelihood> PluginRegistry::CreateLikelihood(const std::string& name,
                                                              const ConfigNode& options,
                                                              const std::string& type_pointer) const {
-  return Create<Likelihood>(Get("likelihood", name, type_pointer).library, "mocap_create_Likelihood",
-                            options);
+  const Loaded& l = Get("likelihood", name, type_pointer);
+  return Create<Likelihood>(l.library, l.record.file, "mocap_create_Likelihood", options);
 }
 
 std::shared_ptr<SearchStage> PluginRegistry::CreateSearch(const std::string& name,
                                                           const ConfigNode& options,
                                                           const std::string& type_pointer) const {
-  return Create<SearchStage>(Get("search", name, type_pointer).library, "mocap_create_SearchStage",
-                             options);
+  const Loaded& l = Get("search", name, type_pointer);
+  return Create<SearchStage>(l.library, l.record.file, "mocap_create_SearchStage", options);
 }
 
 }  // namespace mocap

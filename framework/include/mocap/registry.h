@@ -30,9 +30,11 @@ class PluginRegistry {
   PluginRegistry(const PluginRegistry&) = delete;
   PluginRegistry& operator=(const PluginRegistry&) = delete;
 
-  // Scans a directory (recursively) for files named `mocap_*.so`. Throws std::runtime_error for
-  // a library with a mismatching ABI ("FILE: plugin ABI version 2, this mocap expects 1") or a
-  // duplicate name ("plugin "ocm" is defined twice: FILE_A and FILE_B").
+  // Scans a directory (recursively) for files named `mocap_*.so`. Throws std::runtime_error,
+  // starting with the file, for a library that cannot be loaded, has no mocap_plugin_info, a
+  // mismatching ABI ("FILE: plugin ABI version 2, this mocap expects 1") or PluginInfo size, a
+  // null info, kind or name, an unknown kind, no factory for its kind; and for a duplicate name
+  // ("plugin "ocm" (likelihood) is defined twice: FILE_A and FILE_B").
   void AddDirectory(const std::string& dir);
   // Loads one library file (same checks).
   void AddLibrary(const std::string& file);
@@ -44,7 +46,8 @@ class PluginRegistry {
   const PluginRecord* Find(const std::string& kind, const std::string& name) const;
 
   // Create objects; `options` is the plugin's options block. Unknown names throw ConfigError at
-  // `type_pointer` listing the plugins of that kind.
+  // `type_pointer` listing the plugins of that kind; a factory that returns no object throws
+  // std::runtime_error naming the library. The result is never null.
   std::shared_ptr<BodyModel> CreateModel(const std::string& name, const ConfigNode& options,
                                          const std::string& type_pointer) const;
   std::shared_ptr<Likelihood> CreateLikelihood(const std::string& name, const ConfigNode& options,
