@@ -1,15 +1,4 @@
 # Tests that cross plugins: the plugin registry with real and deliberately broken plugins, the
-<<<<<<< HEAD
-# search plugins on synthetic costs, the likelihood on a synthetic frame, end-to-end runs.
-add_library(mocap_broken_abi MODULE fixtures/broken_abi_plugin.cc)
-target_link_libraries(mocap_broken_abi PRIVATE mocap_core)
-set_target_properties(mocap_broken_abi PROPERTIES PREFIX "" OUTPUT_NAME mocap_model_broken_abi
-  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/test_fixtures/broken_abi)
-add_library(mocap_duplicate MODULE fixtures/duplicate_plugin.cc)
-target_link_libraries(mocap_duplicate PRIVATE mocap_core)
-set_target_properties(mocap_duplicate PROPERTIES PREFIX "" OUTPUT_NAME mocap_model_duplicate
-  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/test_fixtures/duplicate)
-=======
 # search plugins on synthetic costs, the likelihood on a synthetic frame, end to end.
 
 # mocap_add_fixture(CASE FILE_NAME SOURCE): a fixture plugin library built as
@@ -19,7 +8,7 @@ set(MOCAP_FIXTURES)
 function(mocap_add_fixture case file_name source)
   set(target mocap_fixture_${case})
   add_library(${target} MODULE ${source})
-  target_link_libraries(${target} PRIVATE mocap_framework)
+  target_link_libraries(${target} PRIVATE mocap_core)
   set_target_properties(${target} PROPERTIES PREFIX "" OUTPUT_NAME ${file_name}
     LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/test_fixtures/${case})
   set(MOCAP_FIXTURES ${MOCAP_FIXTURES} ${target} PARENT_SCOPE)
@@ -34,19 +23,13 @@ mocap_add_fixture(unknown_kind mocap_renderer_unknown_kind fixtures/unknown_kind
 mocap_add_fixture(null_info mocap_model_null_info fixtures/null_info_plugin.cc)
 mocap_add_fixture(null_name mocap_model_null_name fixtures/null_name_plugin.cc)
 mocap_add_fixture(null_factory mocap_model_null_factory fixtures/null_factory_plugin.cc)
->>>>>>> wt-docs
 
 mocap_add_test(integration_tests SOURCES
   registry_test.cc
   search_test.cc
   likelihood_test.cc
   silhouette_test.cc
-<<<<<<< HEAD
   check_test.cc
-  end_to_end_test.cc)
-add_dependencies(integration_tests mocap_plugins mocap_broken_abi mocap_duplicate mocap)
-=======
   end_to_end_test.cc
   LIBS ${CMAKE_DL_LIBS})
 add_dependencies(integration_tests mocap_plugins ${MOCAP_FIXTURES} mocap)
->>>>>>> wt-docs
