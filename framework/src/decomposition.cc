@@ -15,7 +15,7 @@ Eigen::MatrixXd MarginalCosts(const BodyModel& model, const Eigen::MatrixXd& phi
   if (!options.chain) return tilde;
   Eigen::MatrixXd psi = tilde;
   for (int l = 0; l < L; ++l) {
-    // Ancestors add their raw phi (whether phi~ belongs there is unstated; METHOD.md §4).
+    // Ancestors add their raw phi (whether phi~ belongs there is unstated; docs/method.md §4).
     for (int a = links[l].parent; a >= 0; a = links[a].parent) psi.col(l) += phi.col(a);
   }
   return psi;

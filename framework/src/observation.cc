@@ -1,4 +1,4 @@
-// Observation features (METHOD.md §3): background subtraction, oriented edge fragments and the
+// Observation features (docs/method.md §3): background subtraction, oriented edge fragments and the
 // FDCM-style directional distance transform.
 #include "mocap/observation.h"
 

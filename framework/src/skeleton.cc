@@ -49,7 +49,7 @@ SkeletonBodyModel::SkeletonBodyModel(const BodyDimensions& d) : dims_(d) {
     defs.push_back({"left_foot", kLeftLowerLeg, 1, {0, 0, -d.lower_leg_length}, {1, 0, 0}});
     defs.push_back({"right_foot", kRightLowerLeg, 1, {0, 0, -d.lower_leg_length}, {1, 0, 0}});
   }
-  // Joint limits (METHOD.md §1, degrees). 3-DOF blocks are (a: about z, b: about x, c: about y).
+  // Joint limits (docs/method.md §1, degrees). 3-DOF blocks are (a: about z, b: about x, c: about y).
   auto limits3 = [&](int link) -> std::pair<Eigen::Vector3d, Eigen::Vector3d> {
     switch (link) {
       case kHead:

@@ -24,7 +24,7 @@ struct LinkInfo {
   int dof_count = 0;
 };
 
-// The 20 HumanEva endpoints (proximal and distal end of 10 segments, METHOD.md §6), in this
+// The 20 HumanEva endpoints (proximal and distal end of 10 segments, docs/method.md §6), in this
 // order. Models without a segment (none today) return NaN for it.
 enum Endpoint : int {
   kTorsoProximal, kTorsoDistal, kHeadProximal, kHeadDistal,
@@ -67,7 +67,7 @@ class BodyModel {
 
   // Convenience: the index of a link by name, -1 if absent.
   int LinkIndex(const std::string& name) const;
-  // Reflects every coordinate into [lower, upper] (mirror at the bounds, METHOD.md §1).
+  // Reflects every coordinate into [lower, upper] (mirror at the bounds, docs/method.md §1).
   void ReflectIntoLimits(State* x) const;
 };
 

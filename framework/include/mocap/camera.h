@@ -6,7 +6,7 @@
 
 namespace mocap {
 
-// Intrinsics and extrinsics as in HumanEva's .cal files (METHOD.md §2). World units are mm.
+// Intrinsics and extrinsics as in HumanEva's .cal files (docs/method.md §2). World units are mm.
 //   Xc = R X + T;  (a, b) = Xc.xy / Xc.z;  r2 = a^2 + b^2
 //   rad = 1 + kc1 r2 + kc2 r2^2 + kc5 r2^3
 //   xd = a rad + 2 kc3 a b + kc4 (r2 + 2 a^2);   yd = b rad + kc3 (r2 + 2 b^2) + 2 kc4 a b

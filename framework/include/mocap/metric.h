@@ -1,4 +1,4 @@
-// The HumanEva error metric (METHOD.md §6; Sigal et al. IJCV 2010, error.m / error_rel.m).
+// The HumanEva error metric (docs/method.md §6; Sigal et al. IJCV 2010, error.m / error_rel.m).
 #pragma once
 
 #include <vector>

@@ -1,5 +1,5 @@
 // Per-frame, per-camera image features: foreground silhouette, oriented edge fragments and the
-// directional distance transform used by oriented chamfer matching (METHOD.md §3).
+// directional distance transform used by oriented chamfer matching (docs/method.md §3).
 #pragma once
 
 #include <cmath>

@@ -1,4 +1,4 @@
-// Building blocks of the annealing searches (APF, ISA and their decomposed forms, METHOD.md §5).
+// Building blocks of the annealing searches (APF, ISA and their decomposed forms, docs/method.md §5).
 #pragma once
 
 #include <random>
@@ -23,7 +23,7 @@ int DrawIndex(const Eigen::VectorXd& weights, std::mt19937_64& rng);
 
 // The weighted mean state: arithmetic for translations and hinges; each 3-DOF Euler block
 // averaged as rotations (unit quaternions flipped into the heaviest sample's hemisphere, top
-// eigenvector of sum w q q^T), METHOD.md §5c. `dofs` restricts the average to a block
+// eigenvector of sum w q q^T), docs/method.md §5. `dofs` restricts the average to a block
 // [offset, offset+count) and leaves the rest of `out` alone.
 void WeightedMeanBlock(const BodyModel& model, const std::vector<State>& samples,
                        const Eigen::VectorXd& weights, int offset, int count, State* out);

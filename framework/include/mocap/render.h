@@ -1,5 +1,5 @@
 // Software rendering of a posed body mesh into one camera: z-buffer, link labels, shading, and
-// the synthesis of the model's oriented edge fragments Pi^c(X) (METHOD.md §3, "Model set").
+// the synthesis of the model's oriented edge fragments Pi^c(X) (docs/method.md §3, "Model set").
 #pragma once
 
 #include <opencv2/core.hpp>

@@ -1,5 +1,5 @@
 // The articulated human skeleton shared by the body-model plugins: 10 links / 25 DOF
-// (HumanEva-I) or, with ankles, 12 links / 27 DOF (HumanEva-II), METHOD.md §1.
+// (HumanEva-I) or, with ankles, 12 links / 27 DOF (HumanEva-II), docs/method.md §1.
 //
 // Frames: world z is up (mm). The body faces +y at zero rotation, its right side is +x.
 // torso     6 DOF  (tx, ty, tz, a, b, c): origin at the pelvis, extends up +z to the neck

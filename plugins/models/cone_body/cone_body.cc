@@ -1,5 +1,5 @@
 // Body model plugin "cone_body": the HumanEva-I style body of truncated (elliptic) cones,
-// 10 links / 25 DOF, or 12 links / 27 DOF with `ankles` (METHOD.md §1).
+// 10 links / 25 DOF, or 12 links / 27 DOF with `ankles` (docs/method.md §1).
 #include <cmath>
 
 #include "mocap/plugin.h"

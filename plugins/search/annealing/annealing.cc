@@ -36,9 +36,9 @@ struct AnnealingOptions {
   double gamma = 0.4;
   double delta_mm2 = 1.0, delta_rad2 = 1e-4;
   // Covariance of the diffusion: "full", "block" (per link), "diagonal". HD always uses block
-  // (independent block resampling removes cross-block correlation, METHOD.md §5c).
+  // (independent block resampling removes cross-block correlation, docs/method.md §5c).
   std::string covariance = kDecomposed ? "block" : "diagonal";
-  // Spread of the first layer around the prediction (METHOD.md §5: 30 mm, 0.05 / 0.15 rad).
+  // Spread of the first layer around the prediction (docs/method.md §5: 30 mm, 0.05 / 0.15 rad).
   double init_translation_mm = 30, init_global_rad = 0.05, init_joint_rad = 0.15;
   // APF only: probability that a particle is rebuilt by crossover, every coordinate from an
   // independently resampled parent (Deutscher & Reid).

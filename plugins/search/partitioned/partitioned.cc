@@ -1,5 +1,5 @@
 // Search plugin "partitioned": partitioned sampling (MacCormick & Isard, ECCV 2000) down the
-// kinematic tree, a third way to use the paper's decomposition (METHOD.md §5d). For each
+// kinematic tree, a third way to use the paper's decomposition (docs/method.md §5d). For each
 // partition (link) in topological order — torso first, then head, upper limbs, lower limbs —
 // diffuse only that link's block and resample all particles with a weighting function peaked
 // on that link: exp(-beta psi_i), psi_i its marginal cost (decomposition.h). A sweep over all
