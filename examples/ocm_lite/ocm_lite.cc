@@ -30,15 +30,19 @@ class OcmLite final : public mocap::Likelihood {
     r.Finish();
   }
 
-  void PrepareFrame(const mocap::FrameInput& frame, const mocap::BodyModel& model,
-                    const State& prior) override {
+  // Cameras and backgrounds are the same for the whole sequence.
+  void PrepareSequence(const mocap::SequenceInput& sequence, const mocap::BodyModel& model) override {
     model_ = &model;
-    cameras_ = frame.cameras;
+    cameras_ = sequence.cameras;
+    backgrounds_ = sequence.backgrounds;
+  }
+
+  void PrepareFrame(const mocap::FrameInput& frame, const State& prior) override {
     foreground_.assign(frame.images.size(), cv::Mat());
     distance_.assign(frame.images.size(), cv::Mat());
     for (size_t c = 0; c < frame.images.size(); ++c) {
       cv::Mat diff, gray, edges;
-      cv::absdiff(frame.images[c], frame.backgrounds[c], diff);
+      cv::absdiff(frame.images[c], backgrounds_[c], diff);
       cv::cvtColor(diff, gray, cv::COLOR_BGR2GRAY);
       cv::threshold(gray, foreground_[c], threshold_, 255, cv::THRESH_BINARY);
       cv::morphologyEx(foreground_[c], foreground_[c], cv::MORPH_OPEN,
@@ -91,7 +95,7 @@ class OcmLite final : public mocap::Likelihood {
   mocap::ContourOptions contours_;
   const mocap::BodyModel* model_ = nullptr;
   std::vector<mocap::Camera> cameras_;
-  std::vector<cv::Mat> foreground_, distance_;
+  std::vector<cv::Mat> backgrounds_, foreground_, distance_;
 };
 
 }  // namespace
