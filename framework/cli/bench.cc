@@ -104,6 +104,11 @@ int Bench(const std::vector<std::string>& args) {
     const int reps = 3;
     for (int r = 0; r < reps; ++r) tracker.likelihood().Evaluate(batch, &costs);
     const double per_pose = Seconds(t0) / (reps * poses);
+    // Posing the surface alone (skinning or cone placement), the first step of every evaluation.
+    Mesh posed;
+    t0 = std::chrono::steady_clock::now();
+    for (const State& s : batch) model.PoseMesh(s, &posed);
+    const double per_mesh = Seconds(t0) / poses;
     // Tracking: the frame range from the ground truth of its first frame (the manifest's
     // prediction); the first frame's preparation is the one timed above.
     double track = prepare;
@@ -131,6 +136,7 @@ int Bench(const std::vector<std::string>& args) {
               << "  prepare frame        " << std::setprecision(1) << prepare * 1e3 << " ms\n"
               << "  pose evaluation      " << std::setprecision(1) << per_pose * 1e6 / nc
               << " us per pose per camera (" << per_pose * 1e6 << " us per pose, batches of " << poses << ")\n"
+              << "  posing the mesh      " << std::setprecision(1) << per_mesh * 1e6 << " us per pose (one thread)\n"
               << "  tracking             " << std::setprecision(2) << track / nf << " s per frame at "
               << samples << " samples per frame (" << nf << " frames, mean error "
               << std::setprecision(1) << Summarize(errors).mean << " mm)\n";

@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <iostream>
@@ -158,7 +157,8 @@ TEST(DirectionalDistanceTransformTest, LookupOutsideAndEmpty) {
                   static_cast<float>(options.lambda_step));
 }
 
-TEST(DirectionalDistanceTransformTest, TimingAndThreadInvariance) {
+// Its speed is part of `mocap bench`'s frame preparation, not of this test.
+TEST(DirectionalDistanceTransformTest, ThreadInvariance) {
   // A person-sized cloud of ~1000 fragments on a HumanEva-sized image (656x490), Q = 60.
   const int width = 656, height = 490;
   std::mt19937 rng(3);
@@ -168,19 +168,7 @@ TEST(DirectionalDistanceTransformTest, TimingAndThreadInvariance) {
   for (auto& f : fragments) f = {nx(rng), ny(rng), ut(rng), -1};
   const DistanceTransformOptions options;  // Q = 60, lambda 0.5, tau 30
 
-  DirectionalDistanceTransform dt;
-  double best_ms = 1e9;
-  for (int rep = 0; rep < 5; ++rep) {
-    const auto t0 = std::chrono::steady_clock::now();
-    dt = DirectionalDistanceTransform(fragments, width, height, options);
-    const auto t1 = std::chrono::steady_clock::now();
-    best_ms = std::min(best_ms, std::chrono::duration<double, std::milli>(t1 - t0).count());
-  }
-  std::cout << "[ timing   ] DirectionalDistanceTransform 656x490 Q=60, 1000 fragments: " << best_ms
-            << " ms (best of 5, " << cv::getNumThreads() << " threads)\n";
-  RecordProperty("dt_build_ms", std::to_string(best_ms));
-  // Generous bound so a loaded machine does not fail the test; the target is well below 100 ms.
-  EXPECT_LT(best_ms, 1000.0);
+  const DirectionalDistanceTransform dt(fragments, width, height, options);
 
   // Parallel construction must be bit-identical to a single-threaded one.
   const int threads = cv::getNumThreads();

@@ -5,7 +5,6 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
@@ -773,7 +772,8 @@ TEST(SkinnedMeshPlugin, ContourFragmentsLieOnTheRenderedSilhouette) {
   ExpectContoursOnTheSilhouette(*small, WalkPose(*small), "makehuman 1000 triangles");
 }
 
-TEST(SkinnedMeshPlugin, PoseMeshIsThreadSafeAndFast) {
+// Its speed is measured by `mocap bench` (posing the mesh), not here.
+TEST(SkinnedMeshPlugin, PoseMeshIsThreadSafe) {
   const std::string path = MakeHumanMesh();
   const auto m = path.empty() ? Create(Json::object()) : Create({{"mesh", path}});
   std::vector<State> poses;
@@ -795,17 +795,6 @@ TEST(SkinnedMeshPlugin, PoseMeshIsThreadSafeAndFast) {
   t2.join();
   for (size_t k = 0; k < poses.size(); ++k) EXPECT_EQ(serial[k].vertices, parallel[k].vertices);
 
-  Mesh posed;
-  m->PoseMesh(poses[0], &posed);
-  const int calls = 2000;
-  const auto start = std::chrono::steady_clock::now();
-  for (int k = 0; k < calls; ++k) m->PoseMesh(poses[k % poses.size()], &posed);
-  const double us =
-      std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count() /
-      calls;
-  std::cout << "[ info ] PoseMesh (" << posed.vertices.size() << " vertices): " << us
-            << " us per call\n";
-  EXPECT_LT(us, 5000.0);
 }
 
 }  // namespace
