@@ -31,6 +31,7 @@ set(MOCAP_VISION_SOURCES
 )
 set(MOCAP_BODY_SOURCES
   src/skinned_mesh.cc
+  src/skinned_mesh_load.cc
 )
 set(MOCAP_TOOLS_SOURCES
   src/bvh.cc
