@@ -27,7 +27,8 @@ std::string Walk() {
 Json Manifest(const std::string& data) {
   return Json::parse(R"({
     "name": "check",
-    "dataset": {"path": ")" + data + R"("},
+    "dataset": {"path": ")" +
+                     data + R"("},
     "model": {"type": "cone_body"},
     "likelihood": {"type": "ocm"},
     "search": [{"type": "isa", "options": {"layers": 2, "particles": 10}}],
@@ -66,7 +67,8 @@ std::vector<Case> Cases() {
          m["search"][0]["type"] = "hd_isa";
          return m;
        },
-       "/search/0/type: hd_isa with likelihood \"ocm\": the decomposed search needs per-link costs"},
+       "/search/0/type: hd_isa with likelihood \"ocm\": the decomposed search needs per-link "
+       "costs"},
       {"partitioned_without_per_link_costs",
        [](const std::string& w) {
          Json m = Manifest(w);
@@ -74,7 +76,8 @@ std::vector<Case> Cases() {
          m["search"] = Json::array({{{"type", "partitioned"}}});
          return m;
        },
-       "/search/0/type: partitioned with likelihood \"silhouette\": partitioned sampling needs per-link costs"},
+       "/search/0/type: partitioned with likelihood \"silhouette\": partitioned sampling needs "
+       "per-link costs"},
       {"second_stage_is_checked_too",
        [](const std::string& w) {
          Json m = Manifest(w);
@@ -89,7 +92,8 @@ std::vector<Case> Cases() {
          m["model"]["options"] = {{"ankles", true}};
          return m;
        },
-       "/model: " + std::string("WALK") + "/ground_truth/states.csv has states of size 25, the model's state has size 27"},
+       "/model: " + std::string("WALK") +
+           "/ground_truth/states.csv has states of size 25, the model's state has size 27"},
       {"synthesized_state_size_differs",
        [](const std::string&) {
          Json m = Manifest(testing::FreshDir("check_never_made") + "/seq");
@@ -97,7 +101,8 @@ std::vector<Case> Cases() {
          m["model"]["options"] = {{"ankles", true}};
          return m;
        },
-       "/model: the synthesized sequence (/dataset/synthesize) has states of size 25, the model's state has size 27"},
+       "/model: the synthesized sequence (/dataset/synthesize) has states of size 25, the model's "
+       "state has size 27"},
       {"no_sequence_and_nothing_to_synthesize",
        [](const std::string&) { return Manifest(testing::FreshDir("check_empty") + "/nothing"); },
        "/dataset/path: "},
@@ -139,7 +144,8 @@ TEST(Check, RefusesWhatRunRefuses) {
     const Outcome check = Mocap("check", m, c.name);
     EXPECT_EQ(check.status, 1) << c.name << ": " << check.output;
     EXPECT_NE(check.output.find(Expected(c.error, walk)), std::string::npos)
-        << c.name << ": expected \"" << Expected(c.error, walk) << "\" in\n" << check.output;
+        << c.name << ": expected \"" << Expected(c.error, walk) << "\" in\n"
+        << check.output;
     const Outcome run = Mocap("run", m, c.name + "_run");
     EXPECT_EQ(run.status, 1) << c.name << ": " << run.output;
     EXPECT_NE(run.output.find(Expected(c.error, walk)), std::string::npos)
@@ -163,10 +169,12 @@ TEST(Bench, RefusesAModelOfAnotherStateSizeAsRunDoes) {
   m["model"] = {{"type", "skinned_mesh"}};  // 27 DOF by default
   const std::string dir = testing::FreshDir("check_bench");
   WriteFileAtomic(dir + "/m.json", m.dump(2));
-  const int status = testing::Shell(kMocap + " bench " + dir + "/m.json --frames 1" + kPlugins, dir + "/log");
+  const int status =
+      testing::Shell(kMocap + " bench " + dir + "/m.json --frames 1" + kPlugins, dir + "/log");
   const std::string out = ReadFile(dir + "/log");
   EXPECT_EQ(status, 1) << out;
-  EXPECT_NE(out.find("has states of size 25, the model's state has size 27"), std::string::npos) << out;
+  EXPECT_NE(out.find("has states of size 25, the model's state has size 27"), std::string::npos)
+      << out;
 }
 
 // The budget a run reports is what it evaluates, for every stage, also on the 12-link body.
@@ -177,7 +185,9 @@ TEST(Run, ReportsTheSamplesItEvaluates) {
   m["search"] = Json::array({{{"type", "partitioned"}, {"options", {{"particles", 6}}}},
                              {{"type", "hd_isa"}, {"options", {{"layers", 2}, {"particles", 8}}}}});
   WriteFileAtomic(copy + "/m.json", m.dump(2));
-  ASSERT_EQ(testing::Shell(kMocap + " run " + copy + "/m.json --out " + copy + "/out" + kPlugins, copy + "/log"), 0)
+  ASSERT_EQ(testing::Shell(kMocap + " run " + copy + "/m.json --out " + copy + "/out" + kPlugins,
+                           copy + "/log"),
+            0)
       << ReadFile(copy + "/log");
   const Json s = Json::parse(ReadFile(copy + "/out/summary.json"));
   const Json& r = s["runs"][0];

@@ -25,7 +25,8 @@ Json TinyManifest(const std::string& data) {
   return Json::parse(R"({
     "name": "tiny",
     "seed": 4,
-    "dataset": {"path": ")" + data + R"(", "synthesize": {"frames": 3, "seed": 2}},
+    "dataset": {"path": ")" +
+                     data + R"(", "synthesize": {"frames": 3, "seed": 2}},
     "model": {"type": "cone_body"},
     "likelihood": {"type": "ocm"},
     "search": [{"type": "isa", "options": {"layers": 4, "particles": 30}}],
@@ -55,13 +56,16 @@ class EndToEnd : public ::testing::Test {
 TEST_F(EndToEnd, ThreeFrameRunWritesTheOutputContract) {
   const std::string dir = testing::FreshDir("e2e_run");
   const std::string manifest = WriteManifest(dir, TinyManifest(Data()));
-  ASSERT_EQ(testing::Shell(kMocap + " run " + manifest + " --out " + dir + "/out" + kPlugins, dir + "/log"), 0)
+  ASSERT_EQ(testing::Shell(kMocap + " run " + manifest + " --out " + dir + "/out" + kPlugins,
+                           dir + "/log"),
+            0)
       << ReadFile(dir + "/log");
   const Json s = Json::parse(ReadFile(dir + "/out/summary.json"));
   ASSERT_EQ(s["runs"].size(), 1u);
   const Json& r = s["runs"][0];
-  for (const char* key : {"name", "sequence", "model", "likelihood", "search", "samples_per_frame", "seed",
-                          "frames", "error_mm", "relative_error_mm", "seconds_per_frame", "likelihood_evaluations"}) {
+  for (const char* key :
+       {"name", "sequence", "model", "likelihood", "search", "samples_per_frame", "seed", "frames",
+        "error_mm", "relative_error_mm", "seconds_per_frame", "likelihood_evaluations"}) {
     EXPECT_TRUE(r.contains(key)) << key;
   }
   EXPECT_EQ(r["frames"], 3);
@@ -80,10 +84,13 @@ TEST_F(EndToEnd, ThreeFrameRunWritesTheOutputContract) {
   EXPECT_EQ(Json::parse(lines[1])["pose"].size(), 25u);
   EXPECT_TRUE(fs::exists(dir + "/out/tiny/overlay_00000.png"));
   // Re-running skips the finished run.
-  ASSERT_EQ(testing::Shell(kMocap + " run " + manifest + " --out " + dir + "/out" + kPlugins, dir + "/log2"), 0);
+  ASSERT_EQ(testing::Shell(kMocap + " run " + manifest + " --out " + dir + "/out" + kPlugins,
+                           dir + "/log2"),
+            0);
   EXPECT_NE(ReadFile(dir + "/log2").find("skipped"), std::string::npos);
   // `mocap report` prints the tables and writes report.csv with this run's numbers.
-  ASSERT_EQ(testing::Shell(kMocap + " report " + dir + "/out", dir + "/report"), 0) << ReadFile(dir + "/report");
+  ASSERT_EQ(testing::Shell(kMocap + " report " + dir + "/out", dir + "/report"), 0)
+      << ReadFile(dir + "/report");
   const std::string printed = ReadFile(dir + "/report");
   EXPECT_NE(printed.find("Table 1 shape"), std::string::npos) << printed;
   const auto csv = Lines(dir + "/out/report.csv");
@@ -106,7 +113,9 @@ TEST_F(EndToEnd, SetChangesTheRunAndIsRecorded) {
   const std::string dir = testing::FreshDir("e2e_set");
   const std::string manifest = WriteManifest(dir, TinyManifest(Data()));
   ASSERT_EQ(testing::Shell(kMocap + " run " + manifest + " --max-frames 1 --out " + dir +
-                               "/out --set /search/0/options/particles=10" + kPlugins, dir + "/log"), 0)
+                               "/out --set /search/0/options/particles=10" + kPlugins,
+                           dir + "/log"),
+            0)
       << ReadFile(dir + "/log");
   const Json s = Json::parse(ReadFile(dir + "/out/summary.json"));
   EXPECT_EQ(s["runs"][0]["samples_per_frame"], 40);
@@ -119,8 +128,11 @@ TEST_F(EndToEnd, SameSeedSameResultsWithOneOrTwoThreads) {
   const std::string dir = testing::FreshDir("e2e_threads");
   const std::string manifest = WriteManifest(dir, TinyManifest(Data()));
   for (int t : {1, 2}) {
-    ASSERT_EQ(testing::Shell(kMocap + " run " + manifest + " --max-frames 2 --threads " + std::to_string(t) +
-                                 " --out " + dir + "/t" + std::to_string(t) + kPlugins, dir + "/log"), 0)
+    ASSERT_EQ(testing::Shell(kMocap + " run " + manifest + " --max-frames 2 --threads " +
+                                 std::to_string(t) + " --out " + dir + "/t" + std::to_string(t) +
+                                 kPlugins,
+                             dir + "/log"),
+              0)
         << ReadFile(dir + "/log");
   }
   const std::string a = ReadFile(dir + "/t1/tiny/frames.jsonl");
@@ -142,7 +154,9 @@ TEST_F(EndToEnd, CheckPassesOnEveryExperimentAndFailsWithThePath) {
     ++n;
     // From the repository root, as the README runs them (relative paths are relative to it).
     EXPECT_EQ(testing::Shell("cd " + std::string(MOCAP_SOURCE_DIR) + " && " + kMocap + " check " +
-                                 e.path().string() + kPlugins, dir + "/log"), 0)
+                                 e.path().string() + kPlugins,
+                             dir + "/log"),
+              0)
         << e.path() << ": " << ReadFile(dir + "/log");
   }
   EXPECT_GT(n, 0);
@@ -150,7 +164,8 @@ TEST_F(EndToEnd, CheckPassesOnEveryExperimentAndFailsWithThePath) {
   broken["search"][0]["options"]["layers"] = 0;
   const std::string path = WriteManifest(dir, broken);
   EXPECT_EQ(testing::Shell(kMocap + " check " + path + kPlugins, dir + "/log"), 1);
-  EXPECT_NE(ReadFile(dir + "/log").find("/search/0/options/layers: must be >= 1, got 0"), std::string::npos)
+  EXPECT_NE(ReadFile(dir + "/log").find("/search/0/options/layers: must be >= 1, got 0"),
+            std::string::npos)
       << ReadFile(dir + "/log");
 }
 
@@ -160,7 +175,8 @@ TEST_F(EndToEnd, BadInputGivesOneClearErrorAndNoOutput) {
   auto expect_error = [&](const std::string& args, const std::string& needle) {
     const std::string out = dir + "/out";
     fs::remove_all(out);
-    const int rc = testing::Shell(kMocap + " run -q " + args + " --out " + out + kPlugins, dir + "/log");
+    const int rc =
+        testing::Shell(kMocap + " run -q " + args + " --out " + out + kPlugins, dir + "/log");
     // libpng reports its own "libpng error: ..." line to stderr before ours; ours is the last.
     std::string log = ReadFile(dir + "/log");
     if (log.rfind("libpng", 0) == 0) log = log.substr(log.find('\n') + 1);
@@ -179,11 +195,13 @@ TEST_F(EndToEnd, BadInputGivesOneClearErrorAndNoOutput) {
   // A dataset path that holds something else is not overwritten by the synthesis.
   fs::create_directories(dir + "/notes");
   { std::ofstream(dir + "/notes/keep.txt") << "mine"; }
-  expect_error(WriteManifest(dir, TinyManifest(dir + "/notes")), "/dataset/path: " + dir + "/notes exists and holds no sequence");
+  expect_error(WriteManifest(dir, TinyManifest(dir + "/notes")),
+               "/dataset/path: " + dir + "/notes exists and holds no sequence");
   EXPECT_EQ(ReadFile(dir + "/notes/keep.txt"), "mine");
   // A copy of a real sequence with a calibration file removed, then with a truncated image.
   const std::string seq = dir + "/seq";
-  ASSERT_EQ(testing::Shell(kMocap + " synth --frames 2 --out " + seq + kPlugins, dir + "/log"), 0) << ReadFile(dir + "/log");
+  ASSERT_EQ(testing::Shell(kMocap + " synth --frames 2 --out " + seq + kPlugins, dir + "/log"), 0)
+      << ReadFile(dir + "/log");
   Json plain = TinyManifest(seq);
   plain["dataset"].erase("synthesize");
   const std::string manifest = WriteManifest(dir, plain);
@@ -208,7 +226,8 @@ TEST_F(EndToEnd, PluginFoldersAddToTheBuiltInOnes) {
   // The fixture defines a second "cone_body".
   const std::string duplicate = std::string(MOCAP_BINARY_DIR) + "/test_fixtures/duplicate";
   EXPECT_EQ(testing::Shell(kMocap + " plugins --plugin-dir " + duplicate, log), 1);
-  EXPECT_NE(ReadFile(log).find("\"cone_body\" (model) is defined twice"), std::string::npos) << ReadFile(log);
+  EXPECT_NE(ReadFile(log).find("\"cone_body\" (model) is defined twice"), std::string::npos)
+      << ReadFile(log);
   EXPECT_EQ(testing::Shell("MOCAP_PLUGIN_PATH=" + duplicate + " " + kMocap + " plugins", log), 1);
   EXPECT_NE(ReadFile(log).find("is defined twice"), std::string::npos) << ReadFile(log);
   // The same folder twice (built-in and --plugin-dir) loads each library once.
@@ -223,7 +242,8 @@ TEST_F(EndToEnd, VersionNamesTheReleaseTheCommitAndThePluginAbi) {
     EXPECT_EQ(out.rfind(std::string("mocap ") + MOCAP_VERSION + "\n", 0), 0u) << out;
     EXPECT_NE(out.find("git commit: "), std::string::npos) << out;
     EXPECT_NE(out.find("plugin ABI: " + std::to_string(MOCAP_PLUGIN_ABI_VERSION) + "\n"),
-              std::string::npos) << out;
+              std::string::npos)
+        << out;
   }
 }
 

@@ -56,10 +56,17 @@ std::string RefusalOf(const std::string& fixture) {
 
 TEST(PluginRegistry, FindsEveryPluginOfTheBuild) {
   auto registry = testing::BuildTreeRegistry();
-  for (const auto& [kind, name] : std::vector<std::pair<std::string, std::string>>{
-           {"model", "cone_body"}, {"likelihood", "ocm"}, {"search", "isa"}, {"search", "apf"},
-           {"search", "hd_isa"}, {"search", "hd_apf"}, {"search", "partitioned"},
-           {"search", "ceres_refine"}, {"model", "skinned_mesh"}, {"likelihood", "silhouette"}}) {
+  for (const auto& [kind, name] :
+       std::vector<std::pair<std::string, std::string>>{{"model", "cone_body"},
+                                                        {"likelihood", "ocm"},
+                                                        {"search", "isa"},
+                                                        {"search", "apf"},
+                                                        {"search", "hd_isa"},
+                                                        {"search", "hd_apf"},
+                                                        {"search", "partitioned"},
+                                                        {"search", "ceres_refine"},
+                                                        {"model", "skinned_mesh"},
+                                                        {"likelihood", "silhouette"}}) {
     const PluginRecord* r = registry->Find(kind, name);
     ASSERT_NE(r, nullptr) << kind << " " << name;
     EXPECT_EQ(std::filesystem::path(r->file).filename(), "mocap_" + kind + "_" + name + ".so");
@@ -86,8 +93,9 @@ TEST(PluginRegistry, EveryPluginConstructsWithDefaults) {
       auto l = registry->CreateLikelihood(p.name, node, "/type");
       EXPECT_EQ(DefiningLibrary(l.get()), p.file);
       EXPECT_TRUE(l->decomposable()) << p.name;
-      EXPECT_FALSE(registry->CreateLikelihood(p.name, ConfigNode(no_decomposition, "/options"), "/type")
-                       ->decomposable())
+      EXPECT_FALSE(
+          registry->CreateLikelihood(p.name, ConfigNode(no_decomposition, "/options"), "/type")
+              ->decomposable())
           << p.name;
     } else {
       auto s = registry->CreateSearch(p.name, node, "/type");
@@ -105,8 +113,10 @@ TEST(PluginRegistry, RefusesAPluginOfAnotherAbiVersion) {
   const std::string msg = ErrorOf([&] { registry.AddDirectory(dir); });
   EXPECT_NE(msg.find("mocap_model_broken_abi.so"), std::string::npos) << msg;
   EXPECT_NE(msg.find("plugin ABI version " + std::to_string(MOCAP_PLUGIN_ABI_VERSION + 1)),
-            std::string::npos) << msg;
-  EXPECT_NE(msg.find("expects " + std::to_string(MOCAP_PLUGIN_ABI_VERSION)), std::string::npos) << msg;
+            std::string::npos)
+      << msg;
+  EXPECT_NE(msg.find("expects " + std::to_string(MOCAP_PLUGIN_ABI_VERSION)), std::string::npos)
+      << msg;
   EXPECT_EQ(registry.Find("model", "broken_abi"), nullptr);
 }
 
@@ -114,7 +124,8 @@ TEST(PluginRegistry, RefusesAPluginInfoOfAnotherSize) {
   const std::string msg = RefusalOf("wrong_size");
   EXPECT_NE(msg.find("mocap_model_wrong_size.so: "), std::string::npos) << msg;
   EXPECT_NE(msg.find("PluginInfo size " + std::to_string(sizeof(PluginInfo) + sizeof(void*))),
-            std::string::npos) << msg;
+            std::string::npos)
+      << msg;
   EXPECT_NE(msg.find("expects " + std::to_string(sizeof(PluginInfo))), std::string::npos) << msg;
 }
 
@@ -155,8 +166,9 @@ TEST(PluginRegistry, AFactoryThatReturnsNothingIsAnErrorNotANullObject) {
   const PluginRecord* r = registry.Find("model", "null_factory");
   ASSERT_NE(r, nullptr);
   const Json empty = Json::object();
-  const std::string msg =
-      ErrorOf([&] { registry.CreateModel("null_factory", ConfigNode(empty, "/model/options"), "/model/type"); });
+  const std::string msg = ErrorOf([&] {
+    registry.CreateModel("null_factory", ConfigNode(empty, "/model/options"), "/model/type");
+  });
   EXPECT_EQ(msg, r->file + ": mocap_create_BodyModel returned no object");
 }
 
@@ -173,8 +185,9 @@ TEST(PluginRegistry, RefusesTwoPluginsOfOneName) {
 TEST(PluginRegistry, UnknownPluginNamesThePathAndTheChoices) {
   auto registry = testing::BuildTreeRegistry();
   const Json empty = Json::object();
-  const std::string msg =
-      ErrorOf([&] { registry->CreateSearch("annealing", ConfigNode(empty, "/search/0/options"), "/search/0/type"); });
+  const std::string msg = ErrorOf([&] {
+    registry->CreateSearch("annealing", ConfigNode(empty, "/search/0/options"), "/search/0/type");
+  });
   EXPECT_EQ(msg.rfind("/search/0/type: unknown search plugin \"annealing\"", 0), 0u) << msg;
   EXPECT_NE(msg.find("hd_isa"), std::string::npos) << msg;
 }
@@ -182,8 +195,9 @@ TEST(PluginRegistry, UnknownPluginNamesThePathAndTheChoices) {
 TEST(PluginRegistry, PluginOptionErrorsNameTheirPath) {
   auto registry = testing::BuildTreeRegistry();
   const Json bad = Json::parse(R"({"layers": 0})");
-  const std::string msg =
-      ErrorOf([&] { registry->CreateSearch("isa", ConfigNode(bad, "/search/0/options"), "/search/0/type"); });
+  const std::string msg = ErrorOf([&] {
+    registry->CreateSearch("isa", ConfigNode(bad, "/search/0/options"), "/search/0/type");
+  });
   EXPECT_EQ(msg, "/search/0/options/layers: must be >= 1, got 0");
 }
 

@@ -1,5 +1,7 @@
 // The search plugins on synthetic costs with a known optimum, and the conformance suite that
 // every search plugin of the build passes.
+#include "mocap/search.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -8,7 +10,6 @@
 #include "mocap/body_model.h"
 #include "mocap/decomposition.h"
 #include "mocap/likelihood.h"
-#include "mocap/search.h"
 #include "test_util.h"
 
 namespace mocap {
@@ -59,7 +60,8 @@ class QuadraticLikelihood : public Likelihood {
 std::shared_ptr<SearchStage> MakeStage(const PluginRegistry& registry, const std::string& type,
                                        const Json& options, const BodyModel& model,
                                        const Likelihood& likelihood) {
-  auto stage = registry.CreateSearch(type, ConfigNode(options, "/search/0/options"), "/search/0/type");
+  auto stage =
+      registry.CreateSearch(type, ConfigNode(options, "/search/0/options"), "/search/0/type");
   stage->Configure(model, {likelihood.decomposable(), static_cast<int>(model.links().size())});
   return stage;
 }
@@ -69,7 +71,8 @@ struct Fixture {
   std::shared_ptr<BodyModel> model;
   State target, start;
   explicit Fixture(const Json& model_options = Json::object()) {
-    model = registry->CreateModel("cone_body", ConfigNode(model_options, "/model/options"), "/model/type");
+    model = registry->CreateModel("cone_body", ConfigNode(model_options, "/model/options"),
+                                  "/model/type");
     target = model->DefaultPose();
     // A pose away from the limits; the start is off by 40 mm and 0.12 rad on every coordinate.
     for (int d = 3; d < target.size(); ++d) target[d] += 0.1 * ((d % 3) - 1);
@@ -107,7 +110,8 @@ TEST(AnnealingSearch, IsaFindsTheKnownOptimum) {
   auto isa = MakeStage(*f.registry, "isa", options, *f.model, lik);
   SearchContext ctx(*f.model, lik, 7);
   const State x = isa->Run(f.start, ctx);
-  for (int d = 0; d < x.size(); ++d) EXPECT_NEAR(x[d], f.target[d], d < 3 ? 30.0 : 0.05) << "coordinate " << d;
+  for (int d = 0; d < x.size(); ++d)
+    EXPECT_NEAR(x[d], f.target[d], d < 3 ? 30.0 : 0.05) << "coordinate " << d;
 }
 
 TEST(AnnealingSearch, EveryVariantImprovesOnTheStart) {
@@ -164,7 +168,8 @@ TEST(CeresRefine, ConvergesOnASmoothCostFromANearbyStart) {
 // The search plugins of the build. A fixed list (test parameters are made before main, where
 // loading plugins is not safe); EverySearchPluginIsInTheSuite keeps it complete.
 const std::vector<std::string>& SearchPlugins() {
-  static const std::vector<std::string> names{"apf", "ceres_refine", "hd_apf", "hd_isa", "isa", "partitioned"};
+  static const std::vector<std::string> names{"apf",    "ceres_refine", "hd_apf",
+                                              "hd_isa", "isa",          "partitioned"};
   return names;
 }
 
@@ -226,7 +231,8 @@ TEST_P(SearchConformance, RefusesALikelihoodWithoutPerLinkCostsOnlyWhenItNeedsTh
   Fixture f;
   QuadraticLikelihood plain(*f.model, f.target, /*per_link=*/false);
   auto stage = f.registry->CreateSearch(GetParam(), ConfigNode(Json::object(), "/o"), "/t");
-  const bool needs_links = GetParam() == "hd_isa" || GetParam() == "hd_apf" || GetParam() == "partitioned";
+  const bool needs_links =
+      GetParam() == "hd_isa" || GetParam() == "hd_apf" || GetParam() == "partitioned";
   bool refused = false;
   try {
     stage->Configure(*f.model, {false, static_cast<int>(f.model->links().size())});

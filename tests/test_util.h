@@ -51,8 +51,8 @@ inline std::string SyntheticWalk(const std::string& name, const BodyModel& model
 
 // Prepares `likelihood` for frame `f` of `seq` as the tracker does: the sequence's cameras and
 // backgrounds, then the frame's images with `prior` as X-bar.
-inline void Prepare(Likelihood& likelihood, const SequenceReader& seq, int f, const BodyModel& model,
-                    const State& prior) {
+inline void Prepare(Likelihood& likelihood, const SequenceReader& seq, int f,
+                    const BodyModel& model, const State& prior) {
   SequenceInput sequence;
   sequence.cameras = seq.cameras();
   FrameInput frame;

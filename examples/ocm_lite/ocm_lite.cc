@@ -31,7 +31,8 @@ class OcmLite final : public mocap::Likelihood {
   }
 
   // Cameras and backgrounds are the same for the whole sequence.
-  void PrepareSequence(const mocap::SequenceInput& sequence, const mocap::BodyModel& model) override {
+  void PrepareSequence(const mocap::SequenceInput& sequence,
+                       const mocap::BodyModel& model) override {
     model_ = &model;
     cameras_ = sequence.cameras;
     backgrounds_ = sequence.backgrounds;
@@ -55,9 +56,8 @@ class OcmLite final : public mocap::Likelihood {
   void Evaluate(const std::vector<State>& poses, mocap::CostBatch* out) const override {
     out->total.resize(static_cast<Eigen::Index>(poses.size()));
     out->link.resize(0, 0);
-    tbb::parallel_for(size_t(0), poses.size(), [&](size_t i) {
-      out->total[static_cast<Eigen::Index>(i)] = Cost(poses[i]);
-    });
+    tbb::parallel_for(size_t(0), poses.size(),
+                      [&](size_t i) { out->total[static_cast<Eigen::Index>(i)] = Cost(poses[i]); });
   }
 
   bool decomposable() const override { return false; }

@@ -32,42 +32,50 @@ int Bench(const std::vector<std::string>& args) {
   std::vector<std::string> sets;
   int frames = 3, poses = 200;
   po::options_description desc("options");
-  desc.add_options()
-      ("manifest", po::value(&manifest_path), "manifest whose model, likelihood and search (every grid "
-       "configuration's first repeat) are timed; default: cone_body + ocm + isa 10x100")
-      ("set", po::value(&sets)->composing(), "edit the manifest: /json/pointer=value")
-      ("frames", po::value(&frames)->default_value(3), "frames tracked per configuration")
-      ("poses", po::value(&poses)->default_value(200), "poses per likelihood batch")
-      ("data", po::value(&data_dir)->default_value(data_dir), "where the default sequence is synthesized");
+  desc.add_options()(
+      "manifest", po::value(&manifest_path),
+      "manifest whose model, likelihood and search (every grid "
+      "configuration's first repeat) are timed; default: cone_body + ocm + isa 10x100")(
+      "set", po::value(&sets)->composing(), "edit the manifest: /json/pointer=value")(
+      "frames", po::value(&frames)->default_value(3), "frames tracked per configuration")(
+      "poses", po::value(&poses)->default_value(200), "poses per likelihood batch")(
+      "data", po::value(&data_dir)->default_value(data_dir),
+      "where the default sequence is synthesized");
   common.Add(&desc);
   po::positional_options_description pos;
   pos.add("manifest", 1);
   po::variables_map vm;
-  if (!Parse(args, desc, pos, &vm, "usage: mocap bench [MANIFEST] [--frames N] [--poses N]\n"
+  if (!Parse(args, desc, pos, &vm,
+             "usage: mocap bench [MANIFEST] [--frames N] [--poses N]\n"
              "Times pose evaluation (us per pose per camera) and tracking (s per frame)."))
     return 0;
   auto limit = common.LimitThreads();
   auto registry = common.LoadRegistry();
   Json manifest;
   if (manifest_path.empty()) {
-    manifest = {{"name", "bench"},
-                {"dataset", {{"path", data_dir}, {"synthesize", {{"frames", frames + 1}, {"seed", 7}}}}},
-                {"model", {{"type", "cone_body"}}},
-                {"likelihood", {{"type", "ocm"}}},
-                {"search", Json::array({{{"type", "isa"}, {"options", {{"layers", 10}, {"particles", 100}}}}})}};
+    manifest = {
+        {"name", "bench"},
+        {"dataset", {{"path", data_dir}, {"synthesize", {{"frames", frames + 1}, {"seed", 7}}}}},
+        {"model", {{"type", "cone_body"}}},
+        {"likelihood", {{"type", "ocm"}}},
+        {"search",
+         Json::array({{{"type", "isa"}, {"options", {{"layers", 10}, {"particles", 100}}}}})}};
     for (const auto& s : sets) ApplyOverride(&manifest, s);
   } else {
     manifest = LoadManifest(manifest_path, sets);
   }
   const Json build = BuildInfo();
-  std::cout << "mocap bench  " << build["mocap_version"].get<std::string>() << " (" << build["git_commit"].get<std::string>()
-            << ")  host " << build["host"].get<std::string>() << "  cpu " << build["cpu"].get<std::string>()
-            << "  threads " << (common.threads > 0 ? std::to_string(common.threads) : "all") << "\n";
+  std::cout << "mocap bench  " << build["mocap_version"].get<std::string>() << " ("
+            << build["git_commit"].get<std::string>() << ")  host "
+            << build["host"].get<std::string>() << "  cpu " << build["cpu"].get<std::string>()
+            << "  threads " << (common.threads > 0 ? std::to_string(common.threads) : "all")
+            << "\n";
   std::vector<RunSpec> runs = ExpandRuns(manifest);
   ValidateRuns(runs, *registry);  // the same checks as mocap run, before any timing
   std::set<std::string> seen;
   for (const RunSpec& run : runs) {
-    if (!seen.insert(run.config + "|" + run.manifest["dataset"]["path"].get<std::string>()).second) continue;
+    if (!seen.insert(run.config + "|" + run.manifest["dataset"]["path"].get<std::string>()).second)
+      continue;
     const Json& m = run.manifest;
     const std::string seq_dir = EnsureDataset(m, *registry, true);
     SequenceReader seq(seq_dir);
@@ -75,7 +83,8 @@ int Bench(const std::vector<std::string>& args) {
     Tracker tracker(*registry, m, SubjectModelOptions(OptionsOf(m["model"]), seq), run.seed);
     const BodyModel& model = tracker.model();
     const FrameRange range = ResolveFrames(m, seq, frames);
-    if (!seq.has_ground_truth()) throw std::runtime_error(seq_dir + ": bench starts from the ground truth; there is none");
+    if (!seq.has_ground_truth())
+      throw std::runtime_error(seq_dir + ": bench starts from the ground truth; there is none");
     const int nc = static_cast<int>(seq.cameras().size());
     std::vector<cv::Mat> backgrounds, images;
     for (int c = 0; c < nc; ++c) backgrounds.push_back(seq.Background(c));
@@ -130,16 +139,20 @@ int Bench(const std::vector<std::string>& args) {
     }
     const std::int64_t samples = tracker.samples_per_frame();
     std::cout << std::fixed << std::setprecision(1) << "[" << run.name << "] "
-              << m["model"]["type"].get<std::string>() << " + " << m["likelihood"]["type"].get<std::string>()
-              << ", " << nc << " cameras " << seq.header().width << "x" << seq.header().height
-              << ", " << model.RestMesh().triangles.size() << " triangles\n"
+              << m["model"]["type"].get<std::string>() << " + "
+              << m["likelihood"]["type"].get<std::string>() << ", " << nc << " cameras "
+              << seq.header().width << "x" << seq.header().height << ", "
+              << model.RestMesh().triangles.size() << " triangles\n"
               << "  prepare frame        " << std::setprecision(1) << prepare * 1e3 << " ms\n"
               << "  pose evaluation      " << std::setprecision(1) << per_pose * 1e6 / nc
-              << " us per pose per camera (" << per_pose * 1e6 << " us per pose, batches of " << poses << ")\n"
-              << "  posing the mesh      " << std::setprecision(1) << per_mesh * 1e6 << " us per pose (one thread)\n"
-              << "  tracking             " << std::setprecision(2) << track / nf << " s per frame at "
-              << samples << " samples per frame (" << nf << " frames, mean error "
-              << std::setprecision(1) << Summarize(errors).mean << " mm)\n";
+              << " us per pose per camera (" << per_pose * 1e6 << " us per pose, batches of "
+              << poses << ")\n"
+              << "  posing the mesh      " << std::setprecision(1) << per_mesh * 1e6
+              << " us per pose (one thread)\n"
+              << "  tracking             " << std::setprecision(2) << track / nf
+              << " s per frame at " << samples << " samples per frame (" << nf
+              << " frames, mean error " << std::setprecision(1) << Summarize(errors).mean
+              << " mm)\n";
   }
   return 0;
 }

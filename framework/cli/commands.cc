@@ -19,12 +19,12 @@ namespace fs = std::filesystem;
 namespace mocap::cli {
 
 void CommonOptions::Add(po::options_description* desc) {
-  desc->add_options()
-      ("plugin-dir", po::value(&plugin_dirs)->composing(),
-       "a further directory to load plugins (mocap_*.so) from; repeatable. Added to the built-in "
-       "plugins (next to the executable) and $MOCAP_PLUGIN_PATH; a plugin name defined twice is "
-       "an error")
-      ("threads", po::value(&threads)->default_value(0), "worker threads (0: all cores)");
+  desc->add_options()(
+      "plugin-dir", po::value(&plugin_dirs)->composing(),
+      "a further directory to load plugins (mocap_*.so) from; repeatable. Added to the built-in "
+      "plugins (next to the executable) and $MOCAP_PLUGIN_PATH; a plugin name defined twice is "
+      "an error")("threads", po::value(&threads)->default_value(0),
+                  "worker threads (0: all cores)");
 }
 
 std::unique_ptr<PluginRegistry> CommonOptions::LoadRegistry() const {
@@ -33,7 +33,8 @@ std::unique_ptr<PluginRegistry> CommonOptions::LoadRegistry() const {
   std::vector<std::string> dirs = PluginRegistry::DefaultDirectories();
   dirs.insert(dirs.end(), plugin_dirs.begin(), plugin_dirs.end());
   if (dirs.empty()) {
-    throw std::runtime_error("no plugin directory found: pass --plugin-dir or set MOCAP_PLUGIN_PATH");
+    throw std::runtime_error(
+        "no plugin directory found: pass --plugin-dir or set MOCAP_PLUGIN_PATH");
   }
   for (const auto& d : dirs) registry->AddDirectory(d);
   return registry;
@@ -66,20 +67,21 @@ int Run(const std::vector<std::string>& args) {
   int max_frames = -1;
   bool quiet = false;
   po::options_description desc("options");
-  desc.add_options()
-      ("manifest", po::value(&manifest_path)->required(), "experiment manifest (JSON)")
-      ("out", po::value(&out), "output folder (default: the manifest's /output/dir)")
-      ("set", po::value(&sets)->composing(), "edit the manifest: /json/pointer=value (repeatable)")
-      ("max-frames", po::value(&max_frames)->default_value(-1), "track at most N frames per run")
-      ("quiet,q", po::bool_switch(&quiet), "no progress lines");
+  desc.add_options()("manifest", po::value(&manifest_path)->required(),
+                     "experiment manifest (JSON)")(
+      "out", po::value(&out), "output folder (default: the manifest's /output/dir)")(
+      "set", po::value(&sets)->composing(), "edit the manifest: /json/pointer=value (repeatable)")(
+      "max-frames", po::value(&max_frames)->default_value(-1), "track at most N frames per run")(
+      "quiet,q", po::bool_switch(&quiet), "no progress lines");
   common.Add(&desc);
   po::positional_options_description pos;
   pos.add("manifest", 1);
   po::variables_map vm;
-  if (!Parse(args, desc, pos, &vm,
-             "usage: mocap run MANIFEST [--out DIR] [--set /json/pointer=value]...\n"
-             "Tracks every run of the manifest and writes OUT/summary.json, OUT/<run>/frames.jsonl, "
-             "OUT/<run>/run.json and overlay PNGs. Finished runs are not redone."))
+  if (!Parse(
+          args, desc, pos, &vm,
+          "usage: mocap run MANIFEST [--out DIR] [--set /json/pointer=value]...\n"
+          "Tracks every run of the manifest and writes OUT/summary.json, OUT/<run>/frames.jsonl, "
+          "OUT/<run>/run.json and overlay PNGs. Finished runs are not redone."))
     return 0;
   auto limit = common.LimitThreads();
   auto registry = common.LoadRegistry();
@@ -93,17 +95,20 @@ int Run(const std::vector<std::string>& args) {
   // A short table of what was run.
   std::cout << std::left << std::setw(28) << "run" << std::right << std::setw(8) << "frames"
             << std::setw(10) << "samples" << std::setw(20) << "abs error (mm)" << std::setw(20)
-            << "rel error (mm)" << std::setw(10) << "max" << std::setw(10) << "s/frame" << "\n";
+            << "rel error (mm)" << std::setw(10) << "max" << std::setw(10) << "s/frame"
+            << "\n";
   for (const auto& r : summary["runs"]) {
     char abs[64], rel[64];
-    std::snprintf(abs, sizeof(abs), "%.1f ± %.1f", r["error_mm"]["mean"].get<double>(), r["error_mm"]["std"].get<double>());
+    std::snprintf(abs, sizeof(abs), "%.1f ± %.1f", r["error_mm"]["mean"].get<double>(),
+                  r["error_mm"]["std"].get<double>());
     std::snprintf(rel, sizeof(rel), "%.1f ± %.1f", r["relative_error_mm"]["mean"].get<double>(),
                   r["relative_error_mm"]["std"].get<double>());
     std::cout << std::left << std::setw(28) << r["name"].get<std::string>() << std::right
               << std::setw(8) << r["frames"].get<int>() << std::setw(10)
               << r["samples_per_frame"].get<long>() << std::setw(21) << abs << std::setw(21) << rel
-              << std::setw(10) << std::fixed << std::setprecision(1) << r["error_mm"]["max"].get<double>()
-              << std::setw(10) << std::setprecision(2) << r["seconds_per_frame"].get<double>() << "\n";
+              << std::setw(10) << std::fixed << std::setprecision(1)
+              << r["error_mm"]["max"].get<double>() << std::setw(10) << std::setprecision(2)
+              << r["seconds_per_frame"].get<double>() << "\n";
   }
   std::cout << "results: " << dir << "/summary.json\n";
   return 0;
@@ -113,9 +118,9 @@ int Check(const std::vector<std::string>& args) {
   CommonOptions common;
   std::vector<std::string> manifests, sets;
   po::options_description desc("options");
-  desc.add_options()
-      ("manifest", po::value(&manifests)->required()->composing(), "experiment manifest(s)")
-      ("set", po::value(&sets)->composing(), "edit the manifest: /json/pointer=value");
+  desc.add_options()("manifest", po::value(&manifests)->required()->composing(),
+                     "experiment manifest(s)")("set", po::value(&sets)->composing(),
+                                               "edit the manifest: /json/pointer=value");
   common.Add(&desc);
   po::positional_options_description pos;
   pos.add("manifest", -1);
@@ -131,7 +136,8 @@ int Check(const std::vector<std::string>& args) {
       const Json m = LoadManifest(path, sets);
       const auto runs = ExpandRuns(m);
       ValidateRuns(runs, *registry);
-      std::cout << path << ": ok (" << runs.size() << " run" << (runs.size() == 1 ? "" : "s") << ")\n";
+      std::cout << path << ": ok (" << runs.size() << " run" << (runs.size() == 1 ? "" : "s")
+                << ")\n";
     } catch (const std::exception& e) {
       std::cerr << path << ": error: " << e.what() << "\n";
       ++failures;
@@ -146,14 +152,14 @@ int Synth(const std::vector<std::string>& args) {
   int frames = -1, cameras = -1, seed = -1;
   double noise = -1;
   po::options_description desc("options");
-  desc.add_options()
-      ("config", po::value(&config_path), "synth config (JSON); options below override it")
-      ("out", po::value(&out)->required(), "output sequence folder")
-      ("frames", po::value(&frames), "number of frames (default 100)")
-      ("cameras", po::value(&cameras), "number of cameras (default 4)")
-      ("seed", po::value(&seed), "random seed (default 1)")
-      ("noise", po::value(&noise), "sensor noise sigma in gray levels (default 4)")
-      ("motion", po::value(&motion), "walk | gestures | boxing");
+  desc.add_options()("config", po::value(&config_path),
+                     "synth config (JSON); options below override it")(
+      "out", po::value(&out)->required(), "output sequence folder")(
+      "frames", po::value(&frames), "number of frames (default 100)")(
+      "cameras", po::value(&cameras), "number of cameras (default 4)")("seed", po::value(&seed),
+                                                                       "random seed (default 1)")(
+      "noise", po::value(&noise), "sensor noise sigma in gray levels (default 4)")(
+      "motion", po::value(&motion), "walk | gestures | boxing");
   common.Add(&desc);
   po::positional_options_description pos;
   pos.add("config", 1);
@@ -195,7 +201,8 @@ int Plugins(const std::vector<std::string>& args) {
   po::options_description desc("options");
   common.Add(&desc);
   po::variables_map vm;
-  if (!Parse(args, desc, {}, &vm, "usage: mocap plugins\nLists every plugin found with its kind, file and options."))
+  if (!Parse(args, desc, {}, &vm,
+             "usage: mocap plugins\nLists every plugin found with its kind, file and options."))
     return 0;
   auto registry = common.LoadRegistry();
   for (const auto& p : registry->plugins()) {

@@ -28,7 +28,8 @@ struct CommonOptions {
 };
 
 // Parses `args` with `desc` and positional names; prints help and returns false on --help.
-bool Parse(const std::vector<std::string>& args, const boost::program_options::options_description& desc,
+bool Parse(const std::vector<std::string>& args,
+           const boost::program_options::options_description& desc,
            const boost::program_options::positional_options_description& positional,
            boost::program_options::variables_map* vm, const std::string& usage);
 

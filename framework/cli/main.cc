@@ -61,7 +61,8 @@ int main(int argc, char** argv) {
     std::cerr << "mocap: unknown command \"" << command << "\"\n\n" << kUsage;
     return 2;
   } catch (const po::error& e) {
-    std::cerr << "mocap " << command << ": " << e.what() << " (see mocap " << command << " --help)\n";
+    std::cerr << "mocap " << command << ": " << e.what() << " (see mocap " << command
+              << " --help)\n";
     return 2;
   } catch (const mocap::ConfigError& e) {
     std::cerr << "mocap " << command << ": error: " << e.what() << "\n";

@@ -36,12 +36,13 @@ int Report(const std::vector<std::string>& args) {
   po::positional_options_description pos;
   pos.add("out", 1);
   po::variables_map vm;
-  if (!Parse(args, desc, pos, &vm,
-             "usage: mocap report OUT\nPrints, per sequence and configuration, mean ± std over runs "
-             "of the time-averaged error, the overall mean per configuration, and the mean "
-             "negative log likelihood (overall cost) per annealing layer; then the paper's Table 1 "
-             "shape (sequences x configurations, absolute and relative error, mean ± std over "
-             "frames). Writes the grouped table to OUT/report.csv."))
+  if (!Parse(
+          args, desc, pos, &vm,
+          "usage: mocap report OUT\nPrints, per sequence and configuration, mean ± std over runs "
+          "of the time-averaged error, the overall mean per configuration, and the mean "
+          "negative log likelihood (overall cost) per annealing layer; then the paper's Table 1 "
+          "shape (sequences x configurations, absolute and relative error, mean ± std over "
+          "frames). Writes the grouped table to OUT/report.csv."))
     return 0;
   const std::string path = out + "/summary.json";
   Json summary;
@@ -59,15 +60,18 @@ int Report(const std::vector<std::string>& args) {
                {"runs", Json::array()}};
     std::vector<std::string> files;
     for (const auto& e : std::filesystem::directory_iterator(out)) {
-      if (std::filesystem::exists(e.path() / "run.json")) files.push_back((e.path() / "run.json").string());
+      if (std::filesystem::exists(e.path() / "run.json"))
+        files.push_back((e.path() / "run.json").string());
     }
     std::sort(files.begin(), files.end());
     for (const auto& f : files) summary["runs"].push_back(Json::parse(ReadFile(f)));
     // In grid order, as summary.json has them (runs written before "index" existed go last).
-    std::stable_sort(summary["runs"].begin(), summary["runs"].end(), [](const Json& a, const Json& b) {
-      return a.value("index", 1 << 30) < b.value("index", 1 << 30);
-    });
-    if (summary["runs"].empty()) throw std::runtime_error(out + ": no finished runs (no summary.json, no */run.json)");
+    std::stable_sort(summary["runs"].begin(), summary["runs"].end(),
+                     [](const Json& a, const Json& b) {
+                       return a.value("index", 1 << 30) < b.value("index", 1 << 30);
+                     });
+    if (summary["runs"].empty())
+      throw std::runtime_error(out + ": no finished runs (no summary.json, no */run.json)");
   }
   // The configuration without the sequence axis: runs are grouped by (sequence, config).
   struct Group {
@@ -102,7 +106,8 @@ int Report(const std::vector<std::string>& args) {
   std::cout << std::left << std::setw(22) << "sequence" << std::setw(22) << "config" << std::right
             << std::setw(5) << "runs" << std::setw(9) << "samples" << std::setw(16) << "abs (mm)"
             << std::setw(11) << "frame std" << std::setw(16) << "rel (mm)" << std::setw(11)
-            << "frame std" << std::setw(9) << "s/frame" << "\n";
+            << "frame std" << std::setw(9) << "s/frame"
+            << "\n";
   auto row = [&](const std::string& seq, const std::string& config, const Group& g) {
     std::cout << std::left << std::setw(22) << seq << std::setw(22) << config << std::right
               << std::setw(5) << g.abs.size() << std::setw(9) << g.samples << std::setw(17)

@@ -8,13 +8,11 @@ BodyModel::~BodyModel() = default;
 
 const char* EndpointName(int endpoint) {
   static const char* kNames[kNumEndpoints] = {
-      "torsoProximal",         "torsoDistal",          "headProximal",
-      "headDistal",            "upperLArmProximal",    "upperLArmDistal",
-      "lowerLArmProximal",     "lowerLArmDistal",      "upperRArmProximal",
-      "upperRArmDistal",       "lowerRArmProximal",    "lowerRArmDistal",
-      "upperLLegProximal",     "upperLLegDistal",      "lowerLLegProximal",
-      "lowerLLegDistal",       "upperRLegProximal",    "upperRLegDistal",
-      "lowerRLegProximal",     "lowerRLegDistal"};
+      "torsoProximal",     "torsoDistal",     "headProximal",      "headDistal",
+      "upperLArmProximal", "upperLArmDistal", "lowerLArmProximal", "lowerLArmDistal",
+      "upperRArmProximal", "upperRArmDistal", "lowerRArmProximal", "lowerRArmDistal",
+      "upperLLegProximal", "upperLLegDistal", "lowerLLegProximal", "lowerLLegDistal",
+      "upperRLegProximal", "upperRLegDistal", "lowerRLegProximal", "lowerRLegDistal"};
   return endpoint >= 0 && endpoint < kNumEndpoints ? kNames[endpoint] : "?";
 }
 

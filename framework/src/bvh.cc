@@ -359,10 +359,10 @@ EndpointJointMap DefaultEndpointMap(const BvhClip& clip) {
   // The pelvis is the midpoint of the two hip joints, not the root: CMU's "Hips" lies 76 mm
   // behind the hip line, where no model with the pelvis on its torso axis can reach it (the IK
   // fit left 44 mm rms there, and the tracker's error would have kept it).
-  static const Naming kCmu = {"LeftUpLeg+RightUpLeg", "Neck",  "Head_End", "Arm", "ForeArm",
-                              "Hand",                 "UpLeg", "Leg",      "Foot"};
-  static const Naming kBoxing = {"LeftHip+RightHip", "Neck", "Head_End", "Shoulder", "Elbow",
-                                 "Wrist",            "Hip",  "Knee",     "Ankle"};
+  static const Naming kCmu = {
+      "LeftUpLeg+RightUpLeg", "Neck", "Head_End", "Arm", "ForeArm", "Hand", "UpLeg", "Leg", "Foot"};
+  static const Naming kBoxing = {
+      "LeftHip+RightHip", "Neck", "Head_End", "Shoulder", "Elbow", "Wrist", "Hip", "Knee", "Ankle"};
   const Naming* naming = nullptr;
   if (clip.JointIndex("LeftUpLeg") >= 0) {
     naming = &kCmu;

@@ -1,8 +1,6 @@
 #include "mocap/bvh.h"
 
 #include <gtest/gtest.h>
-
-#include "test_data.h"
 #include <unistd.h>
 
 #include <cstdlib>
@@ -10,6 +8,8 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+
+#include "test_data.h"
 
 namespace mocap {
 namespace {
@@ -309,7 +309,10 @@ TEST(Bvh, BoxingToesEndpointsAndSegmentLengths) {
     EXPECT_NEAR(length(kRightLowerLegDistal, kRightLowerLegProximal), 434, 1);
     EXPECT_NEAR(length(kLeftUpperLegProximal, kRightUpperLegProximal), 240, 1);
     // The pelvis is the middle of the hip line.
-    EXPECT_LT((e.col(kTorsoDistal) - 0.5 * (e.col(kLeftUpperLegProximal) + e.col(kRightUpperLegProximal))).norm(), 1e-9);
+    EXPECT_LT(
+        (e.col(kTorsoDistal) - 0.5 * (e.col(kLeftUpperLegProximal) + e.col(kRightUpperLegProximal)))
+            .norm(),
+        1e-9);
     EXPECT_GT(e(2, kHeadDistal), 1500);  // standing
     EXPECT_EQ(e.col(kLeftUpperArmDistal), e.col(kLeftLowerArmProximal));
     EXPECT_EQ(e.col(kRightUpperLegDistal), e.col(kRightLowerLegProximal));
@@ -326,10 +329,14 @@ TEST(Bvh, EndpointMapErrors) {
   EXPECT_TRUE(e.col(kHeadDistal).allFinite());
   EXPECT_FALSE(e.col(kHeadProximal).allFinite());  // not mapped: NaN
   // "A+B" is the mean of the two joints.
-  const Endpoints mean = BvhEndpoints(clip, 0, BvhFrameConvention(), {{"torsoDistal", "Root+Arm_End"}});
-  EXPECT_TRUE(mean.col(kTorsoDistal).isApprox(0.5 * (e.col(kTorsoDistal) + e.col(kHeadDistal)), 1e-12));
-  EXPECT_THROW(BvhEndpoints(clip, 0, BvhFrameConvention(), {{"torsoDistal", "Root+"}}), std::runtime_error);
-  EXPECT_THROW(BvhEndpoints(clip, 0, BvhFrameConvention(), {{"torsoDistal", "Root+Nope"}}), std::runtime_error);
+  const Endpoints mean =
+      BvhEndpoints(clip, 0, BvhFrameConvention(), {{"torsoDistal", "Root+Arm_End"}});
+  EXPECT_TRUE(
+      mean.col(kTorsoDistal).isApprox(0.5 * (e.col(kTorsoDistal) + e.col(kHeadDistal)), 1e-12));
+  EXPECT_THROW(BvhEndpoints(clip, 0, BvhFrameConvention(), {{"torsoDistal", "Root+"}}),
+               std::runtime_error);
+  EXPECT_THROW(BvhEndpoints(clip, 0, BvhFrameConvention(), {{"torsoDistal", "Root+Nope"}}),
+               std::runtime_error);
   map["headProximal"] = "Neck";
   try {
     BvhEndpoints(clip, 0, BvhFrameConvention(), map);

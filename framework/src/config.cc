@@ -9,9 +9,12 @@ namespace {
 std::string EscapePointerToken(const std::string& key) {
   std::string out;
   for (char c : key) {
-    if (c == '~') out += "~0";
-    else if (c == '/') out += "~1";
-    else out += c;
+    if (c == '~')
+      out += "~0";
+    else if (c == '/')
+      out += "~1";
+    else
+      out += c;
   }
   return out;
 }
@@ -65,12 +68,15 @@ int ConfigReader::Int(const std::string& key, int fallback, int min_value, int m
   const Json* j = Find(key);
   if (j == nullptr) return fallback;
   const std::string p = node_.ChildPointer(key);
-  if (!j->is_number_integer() && !(j->is_number_float() && j->get<double>() == std::floor(j->get<double>()))) {
+  if (!j->is_number_integer() &&
+      !(j->is_number_float() && j->get<double>() == std::floor(j->get<double>()))) {
     throw ConfigError(p, "must be an integer, got " + Show(*j));
   }
   const double v = j->get<double>();
-  if (v < min_value) throw ConfigError(p, "must be >= " + std::to_string(min_value) + ", got " + Show(*j));
-  if (v > max_value) throw ConfigError(p, "must be <= " + std::to_string(max_value) + ", got " + Show(*j));
+  if (v < min_value)
+    throw ConfigError(p, "must be >= " + std::to_string(min_value) + ", got " + Show(*j));
+  if (v > max_value)
+    throw ConfigError(p, "must be <= " + std::to_string(max_value) + ", got " + Show(*j));
   return static_cast<int>(v);
 }
 
@@ -92,14 +98,16 @@ double ConfigReader::Double(const std::string& key, double fallback, double min_
 bool ConfigReader::Bool(const std::string& key, bool fallback) {
   const Json* j = Find(key);
   if (j == nullptr) return fallback;
-  if (!j->is_boolean()) throw ConfigError(node_.ChildPointer(key), "must be true or false, got " + Show(*j));
+  if (!j->is_boolean())
+    throw ConfigError(node_.ChildPointer(key), "must be true or false, got " + Show(*j));
   return j->get<bool>();
 }
 
 std::string ConfigReader::String(const std::string& key, const std::string& fallback) {
   const Json* j = Find(key);
   if (j == nullptr) return fallback;
-  if (!j->is_string()) throw ConfigError(node_.ChildPointer(key), "must be a string, got " + Show(*j));
+  if (!j->is_string())
+    throw ConfigError(node_.ChildPointer(key), "must be a string, got " + Show(*j));
   return j->get<std::string>();
 }
 
@@ -165,7 +173,8 @@ void ApplyOverride(Json* document, const std::string& assignment) {
   }
   Json::json_pointer ptr(pointer);
   if (!document->contains(ptr.parent_pointer())) {
-    throw ConfigError(pointer, "--set: parent " + ptr.parent_pointer().to_string() + " does not exist");
+    throw ConfigError(pointer,
+                      "--set: parent " + ptr.parent_pointer().to_string() + " does not exist");
   }
   (*document)[ptr] = value;
 }

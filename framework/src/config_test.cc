@@ -40,7 +40,9 @@ TEST(ConfigReader, WrongTypeAndChoice) {
   ConfigNode node(doc, "/x");
   EXPECT_EQ(ErrorOf([&] { ConfigReader(node).Int("n", 1, 0, 5); }),
             "/x/n: must be an integer, got \"ten\"");
-  EXPECT_EQ(ErrorOf([&] { ConfigReader(node).Choice("mode", "a", {"a", "b"}); }),
+  EXPECT_EQ(ErrorOf([&] {
+              ConfigReader(node).Choice("mode", "a", {"a", "b"});
+            }),
             "/x/mode: must be one of \"a\", \"b\", got \"fast\"");
   EXPECT_EQ(ErrorOf([&] { ConfigReader(node).Bool("flag", false); }),
             "/x/flag: must be true or false, got 1");

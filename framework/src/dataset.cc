@@ -31,7 +31,8 @@ bool MadeByRequest(const std::string& dir, const Json& request) {
 void RefuseForeignFolder(const std::string& path) {
   if (fs::is_directory(path) && !fs::is_empty(path) && !fs::exists(path + "/sequence.json") &&
       !fs::exists(path + "/synth_request.json")) {
-    throw ConfigError("/dataset/path", path + " exists and holds no sequence; remove it or choose another path");
+    throw ConfigError("/dataset/path",
+                      path + " exists and holds no sequence; remove it or choose another path");
   }
 }
 
@@ -45,8 +46,9 @@ std::shared_ptr<BodyModel> SynthModel(const Json& synth, const PluginRegistry& r
   Json model_config = model_node.json().is_null() ? Json{{"type", "cone_body"}} : model_node.json();
   const std::string type = model_config.value("type", "cone_body");
   const Json model_options = model_config.value("options", Json::object());
-  auto model = registry.CreateModel(type, ConfigNode(model_options, "/dataset/synthesize/model/options"),
-                                    "/dataset/synthesize/model/type");
+  auto model =
+      registry.CreateModel(type, ConfigNode(model_options, "/dataset/synthesize/model/options"),
+                           "/dataset/synthesize/model/type");
   so->model_config = Json{{"type", type}, {"options", model_options}};
   return model;
 }
@@ -54,7 +56,8 @@ std::shared_ptr<BodyModel> SynthModel(const Json& synth, const PluginRegistry& r
 void CheckStateSize(int states, int model_state_size, const std::string& where) {
   if (states != model_state_size) {
     throw ConfigError("/model", where + " has states of size " + std::to_string(states) +
-                                    ", the model's state has size " + std::to_string(model_state_size) +
+                                    ", the model's state has size " +
+                                    std::to_string(model_state_size) +
                                     " (e.g. cone_body/skinned_mesh option \"ankles\")");
   }
 }
@@ -62,7 +65,8 @@ void CheckStateSize(int states, int model_state_size, const std::string& where) 
 void CheckSequence(const Json& manifest, const SequenceReader& seq, int model_state_size) {
   const FrameRange range = ResolveFrames(manifest, seq, -1);
   if (!seq.has_ground_truth() || seq.states().empty()) {
-    throw std::runtime_error(seq.dir() + ": ground truth (endpoints.csv and states.csv) is needed to "
+    throw std::runtime_error(seq.dir() +
+                             ": ground truth (endpoints.csv and states.csv) is needed to "
                              "initialise the first frame and to evaluate");
   }
   CheckStateSize(static_cast<int>(seq.states()[range.first].size()), model_state_size,
@@ -75,7 +79,8 @@ Json SubjectModelOptions(const Json& options, const SequenceReader& seq) {
   Json out = options;
   const Json& extra = seq.header().extra;
   if (extra.is_object() && extra.contains("subject_dimensions")) {
-    for (auto it = extra["subject_dimensions"].begin(); it != extra["subject_dimensions"].end(); ++it) {
+    for (auto it = extra["subject_dimensions"].begin(); it != extra["subject_dimensions"].end();
+         ++it) {
       if (!out.contains(it.key())) out[it.key()] = it.value();
     }
   }
@@ -90,7 +95,8 @@ FrameRange ResolveFrames(const Json& manifest, const SequenceReader& seq, int ma
   const int available = seq.header().frame_count - r.first;
   if (available <= 0) {
     throw ConfigError("/dataset/first_frame", "sequence " + seq.dir() + " has only " +
-                                                  std::to_string(seq.header().frame_count) + " frames");
+                                                  std::to_string(seq.header().frame_count) +
+                                                  " frames");
   }
   if (r.count < 0 || r.count > available) r.count = available;
   if (max_frames >= 0) r.count = std::min(r.count, max_frames);
@@ -102,8 +108,9 @@ void CheckDataset(const Json& manifest, const PluginRegistry& registry, int mode
   const std::string path = ds["path"].get<std::string>();
   if (!ds.contains("synthesize")) {
     if (!fs::exists(path + "/sequence.json")) {
-      throw ConfigError("/dataset/path", path + " holds no sequence (no sequence.json) and "
-                                         "/dataset/synthesize is not given");
+      throw ConfigError("/dataset/path", path +
+                                             " holds no sequence (no sequence.json) and "
+                                             "/dataset/synthesize is not given");
     }
     CheckSequence(manifest, SequenceReader(path), model_state_size);
     return;
@@ -127,8 +134,8 @@ void CheckDataset(const Json& manifest, const PluginRegistry& registry, int mode
   CheckStateSize(states, model_state_size, "the synthesized sequence (/dataset/synthesize)");
   const int first = ds.value("first_frame", 0);
   if (first >= so.frames) {
-    throw ConfigError("/dataset/first_frame", "the synthesized sequence has only " +
-                                                  std::to_string(so.frames) + " frames");
+    throw ConfigError("/dataset/first_frame",
+                      "the synthesized sequence has only " + std::to_string(so.frames) + " frames");
   }
 }
 
@@ -144,7 +151,9 @@ std::string EnsureDataset(const Json& manifest, const PluginRegistry& registry, 
   RefuseForeignFolder(path);
   SynthOptions so;
   auto model = SynthModel(synth, registry, &so);
-  if (!quiet) LogLine("synthesizing " + path + " (" + std::to_string(so.frames) + " frames, " + std::to_string(so.cameras) + " cameras)");
+  if (!quiet)
+    LogLine("synthesizing " + path + " (" + std::to_string(so.frames) + " frames, " +
+            std::to_string(so.cameras) + " cameras)");
   SynthesizeInPlace(
       *model, so, path,
       [&](int done, int total) {
@@ -152,7 +161,9 @@ std::string EnsureDataset(const Json& manifest, const PluginRegistry& registry, 
           LogLine("  synth " + std::to_string(done) + "/" + std::to_string(total) + " frames");
         }
       },
-      [&](const std::string& folder) { WriteFileAtomic(folder + "/synth_request.json", request.dump(2)); },
+      [&](const std::string& folder) {
+        WriteFileAtomic(folder + "/synth_request.json", request.dump(2));
+      },
       [&] { return made_by_request(path); });
   return path;
 }

@@ -59,7 +59,8 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   const FrameRange range = ResolveFrames(m, seq, options.max_frames);
   const int first = range.first, count = range.count;
   if (!seq.has_ground_truth() || seq.states().empty()) {
-    throw std::runtime_error(seq_dir + "/ground_truth: endpoints.csv and states.csv are needed to "
+    throw std::runtime_error(seq_dir +
+                             "/ground_truth: endpoints.csv and states.csv are needed to "
                              "initialise the first frame and to evaluate");
   }
   const State& init = seq.states()[first];
@@ -92,14 +93,16 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   }
   {
     std::vector<cv::Mat> backgrounds;
-    for (size_t c = 0; c < seq.cameras().size(); ++c) backgrounds.push_back(seq.Background(static_cast<int>(c)));
+    for (size_t c = 0; c < seq.cameras().size(); ++c)
+      backgrounds.push_back(seq.Background(static_cast<int>(c)));
     tracker.StartSequence(seq.cameras(), backgrounds);
     tracker.Start(init, seq_dir + "/ground_truth/states.csv");
   }
   std::vector<cv::Mat> images;
   for (int f = first; f < first + count; ++f) {
     images.clear();
-    for (size_t c = 0; c < seq.cameras().size(); ++c) images.push_back(seq.Image(f, static_cast<int>(c)));
+    for (size_t c = 0; c < seq.cameras().size(); ++c)
+      images.push_back(seq.Image(f, static_cast<int>(c)));
     const FrameEstimate result = tracker.Track(f, images);
     const State& x = result.estimate;
     const Endpoints est = registration.Apply(x);
@@ -108,13 +111,17 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
     errors.push_back(err);
     rel_errors.push_back(rel);
     evaluations += result.evaluations;
-    if (layer_sum.size() < result.layer_costs.size()) layer_sum.resize(result.layer_costs.size(), 0.0);
+    if (layer_sum.size() < result.layer_costs.size())
+      layer_sum.resize(result.layer_costs.size(), 0.0);
     for (size_t l = 0; l < result.layer_costs.size(); ++l) layer_sum[l] += result.layer_costs[l];
     // Diagnostics: the cost of the estimate and of the true pose (when the sequence's states fit
     // the model). truth < estimate means the search missed; truth > estimate means the
     // likelihood prefers a wrong pose.
-    Json record = {{"frame", f}, {"error_mm", err}, {"relative_error_mm", rel},
-                   {"evaluations", result.evaluations}, {"layer_costs", result.layer_costs},
+    Json record = {{"frame", f},
+                   {"error_mm", err},
+                   {"relative_error_mm", rel},
+                   {"evaluations", result.evaluations},
+                   {"layer_costs", result.layer_costs},
                    {"pose", StateToJson(x)}};
     if (seq.states()[f].size() == x.size()) {
       CostBatch diag;
@@ -133,7 +140,8 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
       WriteOverlay(run_dir + name, seq, f, model, x, &seq.endpoints()[f], tracker.likelihood());
     }
     if (!options.quiet) {
-      const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      const double secs =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       const int done = f - first + 1;
       if (done == 1 || done % 10 == 0 || done == count) {
         char buf[256];
@@ -143,7 +151,8 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
       }
     }
   }
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   WriteFileAtomic(run_dir + "/frames.jsonl", lines.str());
   const ErrorStats abs = Summarize(errors), rel = Summarize(rel_errors);
   for (double& v : layer_sum) v /= count;
@@ -181,7 +190,8 @@ Json RunExperiment(const Json& manifest, const PluginRegistry& registry,
   const std::string out_dir = OutputDir(manifest, options);
   // Synthesize each distinct dataset once, before runs go in parallel, and check that each
   // opens, so that a broken dataset fails before any output is made.
-  for (const RunSpec& run : runs) SequenceReader check(EnsureDataset(run.manifest, registry, options.quiet));
+  for (const RunSpec& run : runs)
+    SequenceReader check(EnsureDataset(run.manifest, registry, options.quiet));
   const bool made_out_dir = !fs::exists(out_dir);
   fs::create_directories(out_dir);
   std::vector<Json> results(runs.size());
@@ -191,10 +201,12 @@ Json RunExperiment(const Json& manifest, const PluginRegistry& registry,
     if (!fs::exists(marker)) continue;
     try {
       Json previous = Json::parse(ReadFile(marker));
-      if (previous["manifest"] == runs[i].manifest && (options.max_frames < 0 || previous["frames"] == options.max_frames)) {
+      if (previous["manifest"] == runs[i].manifest &&
+          (options.max_frames < 0 || previous["frames"] == options.max_frames)) {
         results[i] = previous;
         done[i] = true;
-        if (!options.quiet) LogLine("[" + runs[i].name + "] complete, skipped (delete " + marker + " to redo)");
+        if (!options.quiet)
+          LogLine("[" + runs[i].name + "] complete, skipped (delete " + marker + " to redo)");
       }
     } catch (const std::exception&) {
     }
@@ -221,7 +233,8 @@ Json RunExperiment(const Json& manifest, const PluginRegistry& registry,
     if (made_out_dir) fs::remove_all(out_dir, ec);  // nothing of a failed first run is left
     std::rethrow_exception(failure);
   }
-  Json summary = {{"experiment", manifest["name"]}, {"build", BuildInfo()}, {"runs", Json::array()}};
+  Json summary = {
+      {"experiment", manifest["name"]}, {"build", BuildInfo()}, {"runs", Json::array()}};
   for (auto& r : results) {
     Json brief = r;
     brief.erase("manifest");

@@ -2,8 +2,6 @@
 
 #include <gtest/gtest.h>
 
-#include "test_data.h"
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -12,6 +10,7 @@
 #include <random>
 
 #include "mocap/bvh.h"
+#include "test_data.h"
 
 namespace mocap {
 namespace {

@@ -127,15 +127,18 @@ std::vector<RunSpec> ExpandRuns(const Json& manifest) {
       if (ar.Has("pointer")) {
         const std::string pointer = ar.String("pointer", "");
         const ConfigNode values = ar.Require("values");
-        if (!values.json().is_array() || values.json().empty()) values.Fail("must be a non-empty array");
+        if (!values.json().is_array() || values.json().empty())
+          values.Fail("must be a non-empty array");
         for (const auto& v : values.json()) {
           points.push_back({name + ValueLabel(v), {{pointer, v}}});
         }
       } else {
         const ConfigNode variants = ar.Require("variants");
-        if (!variants.json().is_array() || variants.json().empty()) variants.Fail("must be a non-empty array");
+        if (!variants.json().is_array() || variants.json().empty())
+          variants.Fail("must be a non-empty array");
         for (size_t k = 0; k < variants.json().size(); ++k) {
-          ConfigReader vr(ConfigNode(variants.json()[k], variants.pointer() + "/" + std::to_string(k)));
+          ConfigReader vr(
+              ConfigNode(variants.json()[k], variants.pointer() + "/" + std::to_string(k)));
           Point p;
           p.label = vr.String("label", "");
           if (p.label.empty()) throw ConfigError(vr.node().ChildPointer("label"), "missing key");

@@ -32,17 +32,17 @@ double MeanPair(double a, double b) {
 double AbsoluteError(const Endpoints& est, const Endpoints& gt) {
   auto e = [&](int i) { return Err(est, gt, i); };
   return MeanOfFinite({
-      MeanPair(e(kTorsoProximal), e(kHeadProximal)),  // thorax
-      e(kTorsoDistal),                                  // pelvis
-      e(kLeftUpperArmProximal), e(kRightUpperArmProximal),  // shoulders
+      MeanPair(e(kTorsoProximal), e(kHeadProximal)),               // thorax
+      e(kTorsoDistal),                                             // pelvis
+      e(kLeftUpperArmProximal), e(kRightUpperArmProximal),         // shoulders
       MeanPair(e(kLeftUpperArmDistal), e(kLeftLowerArmProximal)),  // elbows
-      MeanPair(e(kRightUpperArmDistal), e(kRightLowerArmProximal)),
-      e(kLeftLowerArmDistal), e(kRightLowerArmDistal),      // wrists
-      e(kLeftUpperLegProximal), e(kRightUpperLegProximal),  // hips
+      MeanPair(e(kRightUpperArmDistal), e(kRightLowerArmProximal)), e(kLeftLowerArmDistal),
+      e(kRightLowerArmDistal),                                     // wrists
+      e(kLeftUpperLegProximal), e(kRightUpperLegProximal),         // hips
       MeanPair(e(kLeftUpperLegDistal), e(kLeftLowerLegProximal)),  // knees
-      MeanPair(e(kRightUpperLegDistal), e(kRightLowerLegProximal)),
-      e(kLeftLowerLegDistal), e(kRightLowerLegDistal),  // ankles
-      e(kHeadDistal),                                   // head
+      MeanPair(e(kRightUpperLegDistal), e(kRightLowerLegProximal)), e(kLeftLowerLegDistal),
+      e(kRightLowerLegDistal),  // ankles
+      e(kHeadDistal),           // head
   });
 }
 
@@ -54,12 +54,11 @@ double RelativeError(const Endpoints& est, const Endpoints& gt) {
       MeanPair(e(kTorsoProximal), e(kHeadDistal)),  // thorax (error_rel.m pairs headDistal)
       e(kLeftUpperArmProximal), e(kRightUpperArmProximal),
       MeanPair(e(kLeftUpperArmDistal), e(kLeftLowerArmProximal)),
-      MeanPair(e(kRightUpperArmDistal), e(kRightLowerArmProximal)),
-      e(kLeftLowerArmDistal), e(kRightLowerArmDistal),
-      e(kLeftUpperLegProximal), e(kRightUpperLegProximal),
+      MeanPair(e(kRightUpperArmDistal), e(kRightLowerArmProximal)), e(kLeftLowerArmDistal),
+      e(kRightLowerArmDistal), e(kLeftUpperLegProximal), e(kRightUpperLegProximal),
       MeanPair(e(kLeftUpperLegDistal), e(kLeftLowerLegProximal)),
-      MeanPair(e(kRightUpperLegDistal), e(kRightLowerLegProximal)),
-      e(kLeftLowerLegDistal), e(kRightLowerLegDistal),
+      MeanPair(e(kRightUpperLegDistal), e(kRightLowerLegProximal)), e(kLeftLowerLegDistal),
+      e(kRightLowerLegDistal),
       e(kHeadProximal),  // "head" (error_rel.m scores headProximal)
   });
 }

@@ -12,10 +12,10 @@ namespace mocap {
 namespace {
 
 cv::Scalar LinkColour(int link) {
-  static const cv::Scalar kColours[] = {
-      {60, 60, 230},  {230, 230, 60}, {60, 200, 60},   {40, 130, 40},  {230, 120, 60},
-      {160, 80, 40},  {200, 60, 200}, {120, 40, 120},  {60, 200, 230}, {40, 120, 160},
-      {200, 200, 200}, {120, 120, 120}};
+  static const cv::Scalar kColours[] = {{60, 60, 230},  {230, 230, 60},  {60, 200, 60},
+                                        {40, 130, 40},  {230, 120, 60},  {160, 80, 40},
+                                        {200, 60, 200}, {120, 40, 120},  {60, 200, 230},
+                                        {40, 120, 160}, {200, 200, 200}, {120, 120, 120}};
   return kColours[link % 12];
 }
 
@@ -36,7 +36,8 @@ void WriteOverlay(const std::string& path, const SequenceReader& seq, int frame,
       cv::Mat dim = img * 0.45;
       dim.copyTo(img, obs.foreground == 0);  // the background darkened: the foreground stands out
     }
-    for (const Fragment& f : obs.fragments) img.at<cv::Vec3b>(cvRound(f.y), cvRound(f.x)) = cv::Vec3b(0, 0, 0);
+    for (const Fragment& f : obs.fragments)
+      img.at<cv::Vec3b>(cvRound(f.y), cvRound(f.x)) = cv::Vec3b(0, 0, 0);
     ContourOptions co;
     co.spacing_px = 1.0;
     for (const Fragment& f : SynthesizeContourFragments(mesh, cam, co)) {

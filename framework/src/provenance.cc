@@ -21,8 +21,10 @@ Json BuildInfo() {
       break;
     }
   }
-  return Json{{"mocap_version", MOCAP_VERSION}, {"git_commit", MOCAP_GIT_COMMIT},
-              {"host", host}, {"cpu", cpu}};
+  return Json{{"mocap_version", MOCAP_VERSION},
+              {"git_commit", MOCAP_GIT_COMMIT},
+              {"host", host},
+              {"cpu", cpu}};
 }
 
 Json ProvenanceRecord(const RunSpec& run, const std::string& sequence_dir,
@@ -37,11 +39,14 @@ Json ProvenanceRecord(const RunSpec& run, const std::string& sequence_dir,
   std::vector<std::pair<std::string, std::string>> used{
       {"model", m["model"]["type"].get<std::string>()},
       {"likelihood", m["likelihood"]["type"].get<std::string>()}};
-  for (const auto& stage : m["search"]) used.emplace_back("search", stage["type"].get<std::string>());
+  for (const auto& stage : m["search"])
+    used.emplace_back("search", stage["type"].get<std::string>());
   Json plugins = Json::array();
   for (const auto& [kind, name] : used) {
     const PluginRecord* r = registry.Find(kind, name);
-    plugins.push_back({{"kind", kind}, {"name", name}, {"file", r ? r->file : ""},
+    plugins.push_back({{"kind", kind},
+                       {"name", name},
+                       {"file", r ? r->file : ""},
                        {"fingerprint", r ? r->fingerprint : ""}});
   }
   provenance["plugins"] = plugins;

@@ -1,8 +1,9 @@
 #include "mocap/registry.h"
 
+#include <dlfcn.h>
+
 #include <boost/dll/runtime_symbol_info.hpp>
 #include <boost/dll/shared_library.hpp>
-#include <dlfcn.h>
 #include <cstdlib>
 #include <filesystem>
 #include <sstream>
@@ -71,7 +72,8 @@ std::vector<std::string> PluginRegistry::DefaultDirectories() {
 
 void PluginRegistry::AddDirectory(const std::string& dir) {
   std::error_code ec;
-  if (!fs::is_directory(dir, ec)) throw std::runtime_error(dir + ": plugin directory does not exist");
+  if (!fs::is_directory(dir, ec))
+    throw std::runtime_error(dir + ": plugin directory does not exist");
   std::vector<std::string> files;
   for (const auto& entry : fs::recursive_directory_iterator(dir)) {
     if (entry.is_regular_file() && IsPluginFile(entry.path())) {
@@ -97,7 +99,8 @@ void PluginRegistry::AddLibrary(const std::string& file) {
     throw std::runtime_error(path + ": not a mocap plugin (no mocap_plugin_info symbol)");
   }
   const PluginInfo* info = lib->get<const PluginInfo*()>("mocap_plugin_info")();
-  if (info == nullptr) throw std::runtime_error(path + ": mocap_plugin_info returned no PluginInfo");
+  if (info == nullptr)
+    throw std::runtime_error(path + ": mocap_plugin_info returned no PluginInfo");
   if (info->abi_version != MOCAP_PLUGIN_ABI_VERSION) {
     throw std::runtime_error(path + ": plugin ABI version " + std::to_string(info->abi_version) +
                              ", this mocap expects " + std::to_string(MOCAP_PLUGIN_ABI_VERSION) +
@@ -116,7 +119,7 @@ void PluginRegistry::AddLibrary(const std::string& file) {
     throw std::runtime_error(path + ": unknown plugin kind \"" + kind +
                              "\" (expected model, likelihood or search)");
   }
-  const std::string factory = kind == "model" ? "mocap_create_BodyModel"
+  const std::string factory = kind == "model"        ? "mocap_create_BodyModel"
                               : kind == "likelihood" ? "mocap_create_Likelihood"
                                                      : "mocap_create_SearchStage";
   if (!lib->has(factory)) throw std::runtime_error(path + ": " + kind + " plugin lacks " + factory);
@@ -134,8 +137,9 @@ void PluginRegistry::AddLibrary(const std::string& file) {
   auto loaded = std::make_shared<Loaded>();
   loaded->library = lib;
   auto text = [](const char* s) { return std::string(s ? s : ""); };  // optional fields
-  loaded->record = PluginRecord{kind, info->name, text(info->summary), text(info->options_help),
-                                text(info->fingerprint), path};
+  loaded->record = PluginRecord{
+      kind, info->name, text(info->summary), text(info->options_help), text(info->fingerprint),
+      path};
   records_.push_back(loaded->record);
   by_key_[key] = loaded;
 }
@@ -183,9 +187,8 @@ std::shared_ptr<BodyModel> PluginRegistry::CreateModel(const std::string& name,
   return Create<BodyModel>(l.library, l.record.file, "mocap_create_BodyModel", options);
 }
 
-std::shared_ptr<Likelihood> PluginRegistry::CreateLikelihood(const std::string& name,
-                                                             const ConfigNode& options,
-                                                             const std::string& type_pointer) const {
+std::shared_ptr<Likelihood> PluginRegistry::CreateLikelihood(
+    const std::string& name, const ConfigNode& options, const std::string& type_pointer) const {
   const Loaded& l = Get("likelihood", name, type_pointer);
   return Create<Likelihood>(l.library, l.record.file, "mocap_create_Likelihood", options);
 }

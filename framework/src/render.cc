@@ -105,7 +105,8 @@ namespace {
 //
 // Coverage is TriangleScan's; depth and barycentrics are stepped linearly along each span.
 // Depth is interpolated linearly in image space rather than perspective-correctly: the error is
-// second order in the triangle's depth range over its distance, negligible for body-mesh triangles a few cm across at metres.
+// second order in the triangle's depth range over its distance, negligible for body-mesh triangles
+// a few cm across at metres.
 void RasterizeProjected(const Mesh& mesh, const std::vector<ProjectedVertex>& pv, int scale_down,
                         const uint8_t* skip, cv::Mat* depth, cv::Mat* labels, cv::Mat* normals) {
   const int rows = depth->rows;

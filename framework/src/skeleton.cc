@@ -49,7 +49,8 @@ SkeletonBodyModel::SkeletonBodyModel(const BodyDimensions& d) : dims_(d) {
     defs.push_back({"left_foot", kLeftLowerLeg, 1, {0, 0, -d.lower_leg_length}, {1, 0, 0}});
     defs.push_back({"right_foot", kRightLowerLeg, 1, {0, 0, -d.lower_leg_length}, {1, 0, 0}});
   }
-  // Joint limits (docs/method.md §1, degrees). 3-DOF blocks are (a: about z, b: about x, c: about y).
+  // Joint limits (docs/method.md §1, degrees). 3-DOF blocks are (a: about z, b: about x, c: about
+  // y).
   auto limits3 = [&](int link) -> std::pair<Eigen::Vector3d, Eigen::Vector3d> {
     switch (link) {
       case kHead:
@@ -130,13 +131,24 @@ std::vector<Eigen::Isometry3d> SkeletonBodyModel::ForwardKinematics(const State&
 
 double SkeletonBodyModel::LinkLength(int link) const {
   switch (link) {
-    case kTorso: return dims_.torso_length;
-    case kHead: return dims_.head_length;
-    case kLeftUpperArm: case kRightUpperArm: return dims_.upper_arm_length;
-    case kLeftLowerArm: case kRightLowerArm: return dims_.lower_arm_length;
-    case kLeftUpperLeg: case kRightUpperLeg: return dims_.upper_leg_length;
-    case kLeftLowerLeg: case kRightLowerLeg: return dims_.lower_leg_length;
-    default: return dims_.foot_length;
+    case kTorso:
+      return dims_.torso_length;
+    case kHead:
+      return dims_.head_length;
+    case kLeftUpperArm:
+    case kRightUpperArm:
+      return dims_.upper_arm_length;
+    case kLeftLowerArm:
+    case kRightLowerArm:
+      return dims_.lower_arm_length;
+    case kLeftUpperLeg:
+    case kRightUpperLeg:
+      return dims_.upper_leg_length;
+    case kLeftLowerLeg:
+    case kRightLowerLeg:
+      return dims_.lower_leg_length;
+    default:
+      return dims_.foot_length;
   }
 }
 
@@ -148,18 +160,17 @@ Eigen::Vector3d SkeletonBodyModel::LinkAxis(int link) const {
 
 int SkeletonBodyModel::EndpointLink(int e) const {
   static const int kLinks[kNumEndpoints] = {
-      kTorso, kTorso, kHead, kHead,
-      kLeftUpperArm, kLeftUpperArm, kLeftLowerArm, kLeftLowerArm,
-      kRightUpperArm, kRightUpperArm, kRightLowerArm, kRightLowerArm,
-      kLeftUpperLeg, kLeftUpperLeg, kLeftLowerLeg, kLeftLowerLeg,
-      kRightUpperLeg, kRightUpperLeg, kRightLowerLeg, kRightLowerLeg};
+      kTorso,         kTorso,         kHead,          kHead,          kLeftUpperArm,
+      kLeftUpperArm,  kLeftLowerArm,  kLeftLowerArm,  kRightUpperArm, kRightUpperArm,
+      kRightLowerArm, kRightLowerArm, kLeftUpperLeg,  kLeftUpperLeg,  kLeftLowerLeg,
+      kLeftLowerLeg,  kRightUpperLeg, kRightUpperLeg, kRightLowerLeg, kRightLowerLeg};
   return kLinks[e];
 }
 
 Eigen::Vector3d SkeletonBodyModel::EndpointLocal(int e) const {
   const int link = EndpointLink(e);
   if (e == kTorsoProximal) return {0, 0, dims_.torso_length};  // HumanEva: torso proximal = neck
-  if (e == kTorsoDistal) return Eigen::Vector3d::Zero();        // pelvis
+  if (e == kTorsoDistal) return Eigen::Vector3d::Zero();       // pelvis
   const bool proximal = (e % 2) == 0;
   return proximal ? Eigen::Vector3d::Zero() : Eigen::Vector3d(LinkAxis(link) * LinkLength(link));
 }

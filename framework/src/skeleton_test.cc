@@ -16,7 +16,8 @@ TEST(SkeletonBodyModel, SizesOfBothModels) {
   KinematicSkeleton heii(d);
   EXPECT_EQ(heii.links().size(), 12u);
   EXPECT_EQ(heii.StateSize(), 27);
-  for (size_t i = 1; i < heii.links().size(); ++i) EXPECT_LT(heii.links()[i].parent, static_cast<int>(i));
+  for (size_t i = 1; i < heii.links().size(); ++i)
+    EXPECT_LT(heii.links()[i].parent, static_cast<int>(i));
 }
 
 TEST(SkeletonBodyModel, ForwardKinematicsOfKnownPoses) {
@@ -29,8 +30,9 @@ TEST(SkeletonBodyModel, ForwardKinematicsOfKnownPoses) {
   EXPECT_TRUE(e.col(kTorsoDistal).isApprox(Eigen::Vector3d(100, 200, 1000)));
   EXPECT_TRUE(e.col(kTorsoProximal).isApprox(Eigen::Vector3d(100, 200, 1000 + d.torso_length)));
   EXPECT_TRUE(e.col(kLeftLowerArmDistal)
-                  .isApprox(Eigen::Vector3d(100 - d.shoulder_half_width, 200,
-                                            1000 + d.shoulder_height - d.upper_arm_length - d.lower_arm_length)));
+                  .isApprox(Eigen::Vector3d(
+                      100 - d.shoulder_half_width, 200,
+                      1000 + d.shoulder_height - d.upper_arm_length - d.lower_arm_length)));
   // Elbow flexed 90 degrees: the forearm points forward (+y).
   x[m.links()[kLeftLowerArm].dof_offset] = M_PI / 2;
   e = m.ComputeEndpoints(x);
@@ -60,8 +62,10 @@ TEST(SkeletonBodyModel, LimbLengthsAreRigid) {
     State x(25);
     for (int i = 0; i < 25; ++i) x[i] = u(rng) * (i < 3 ? 500 : 1);
     const Endpoints e = m.ComputeEndpoints(x);
-    EXPECT_NEAR((e.col(kLeftLowerLegDistal) - e.col(kLeftLowerLegProximal)).norm(), d.lower_leg_length, 1e-9);
-    EXPECT_NEAR((e.col(kRightUpperArmDistal) - e.col(kRightUpperArmProximal)).norm(), d.upper_arm_length, 1e-9);
+    EXPECT_NEAR((e.col(kLeftLowerLegDistal) - e.col(kLeftLowerLegProximal)).norm(),
+                d.lower_leg_length, 1e-9);
+    EXPECT_NEAR((e.col(kRightUpperArmDistal) - e.col(kRightUpperArmProximal)).norm(),
+                d.upper_arm_length, 1e-9);
     EXPECT_NEAR((e.col(kLeftUpperArmDistal) - e.col(kLeftLowerArmProximal)).norm(), 0, 1e-9);
   }
 }
@@ -72,9 +76,9 @@ TEST(SkeletonBodyModel, ReflectIntoLimits) {
   State x = State::Zero(25);
   const int elbow = m.links()[kLeftLowerArm].dof_offset;
   const int hip = m.links()[kLeftUpperLeg].dof_offset + 1;  // flexion in [-30, 120] degrees
-  x[elbow] = -0.3;              // below 0: mirrored to +0.3
-  x[hip] = 130 * M_PI / 180;    // above 120 degrees: mirrored to 110
-  x[3] = M_PI + 0.5;            // the yaw wraps instead
+  x[elbow] = -0.3;                                          // below 0: mirrored to +0.3
+  x[hip] = 130 * M_PI / 180;                                // above 120 degrees: mirrored to 110
+  x[3] = M_PI + 0.5;                                        // the yaw wraps instead
   m.ReflectIntoLimits(&x);
   EXPECT_NEAR(x[elbow], 0.3, 1e-12);
   EXPECT_NEAR(x[hip], 110 * M_PI / 180, 1e-12);
@@ -91,7 +95,8 @@ TEST(EulerZXY, RoundTrip) {
   for (int k = 0; k < 50; ++k) {
     const Eigen::Vector3d e(u(rng) * 2, u(rng), u(rng) * 2);
     const Eigen::Vector3d back = MatrixToEulerZXY(EulerZXYToMatrix(e[0], e[1], e[2]));
-    EXPECT_TRUE(EulerZXYToMatrix(back[0], back[1], back[2]).isApprox(EulerZXYToMatrix(e[0], e[1], e[2]), 1e-12));
+    EXPECT_TRUE(EulerZXYToMatrix(back[0], back[1], back[2])
+                    .isApprox(EulerZXYToMatrix(e[0], e[1], e[2]), 1e-12));
   }
 }
 

@@ -1,6 +1,5 @@
 #include "mocap/skinned_mesh.h"
 
-
 #include <algorithm>
 #include <array>
 #include <cctype>
@@ -69,7 +68,6 @@ using skin_internal::DominantBone;
 using skin_internal::Fail;
 using skin_internal::OrientOutward;
 using skin_internal::SignedVolume;
-
 
 // ---------------------------------------------------------------------------------------------
 // The generated body.

@@ -1,5 +1,3 @@
-#include "mocap/skinned_mesh.h"
-
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
@@ -18,7 +16,7 @@
 #include <unordered_map>
 #include <vector>
 
-
+#include "mocap/skinned_mesh.h"
 #include "skinned_mesh_internal.h"
 
 // Loading skinned meshes: MakeHuman's OBJ + skeleton.txt + weights.txt, and any skinned format

@@ -115,20 +115,22 @@ void Synthesize(const BodyModel& model, const SynthOptions& options, const std::
     endpoints[f] = model.ComputeEndpoints(states[f]);
   }
 
-  RenderSequence(scene, options, out_dir, progress,
-                 [&model, &states](int f, Mesh* posed) { model.PoseMesh(states[f], posed); },
-                 endpoints, states, "synth_" + options.motion, SynthOptionsToJson(options));
+  RenderSequence(
+      scene, options, out_dir, progress,
+      [&model, &states](int f, Mesh* posed) { model.PoseMesh(states[f], posed); }, endpoints,
+      states, "synth_" + options.motion, SynthOptionsToJson(options));
 }
 
-void SynthesizeInPlace(const BodyModel& model, const SynthOptions& options, const std::string& out_dir,
+void SynthesizeInPlace(const BodyModel& model, const SynthOptions& options,
+                       const std::string& out_dir,
                        const std::function<void(int done, int total)>& progress,
                        const std::function<void(const std::string& folder)>& finish,
                        const std::function<bool()>& made_meanwhile) {
   namespace fs = std::filesystem;
   fs::path target = fs::path(out_dir).lexically_normal();
   if (!target.has_filename()) target = target.parent_path();  // "dir/" names dir
-  const fs::path partial =
-      target.parent_path() / ("." + target.filename().string() + ".partial" + std::to_string(::getpid()));
+  const fs::path partial = target.parent_path() / ("." + target.filename().string() + ".partial" +
+                                                   std::to_string(::getpid()));
   fs::remove_all(partial);
   try {
     Synthesize(model, options, partial.string(), progress);
@@ -147,7 +149,8 @@ void SynthesizeInPlace(const BodyModel& model, const SynthOptions& options, cons
   if (error) {
     fs::remove_all(partial);
     if (made_meanwhile && made_meanwhile()) return;
-    throw std::runtime_error(out_dir + ": cannot move the synthesized sequence into place: " + error.message());
+    throw std::runtime_error(
+        out_dir + ": cannot move the synthesized sequence into place: " + error.message());
   }
 }
 

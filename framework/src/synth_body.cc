@@ -1,7 +1,3 @@
-#include "synth_internal.h"
-
-#include "mocap/render.h"
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -9,6 +5,9 @@
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "mocap/render.h"
+#include "synth_internal.h"
 
 namespace mocap::synth_internal {
 
@@ -150,8 +149,9 @@ void ApplyShadow(const Scene& scene, int camera, const Mesh& posed,
   for (const Eigen::Vector3i& t : posed.triangles) {
     const ProjectedVertex &a = pv[t[0]], &b = pv[t[1]], &c = pv[t[2]];
     if (!a.valid || !b.valid || !c.valid) continue;
-    box |= ScanTriangle(a.u, a.v, b.u, b.v, c.u, c.v, cam.width, cam.height,
-                        [&mask](int x, int y, double, double, double) { mask.at<float>(y, x) = 1.0f; });
+    box |= ScanTriangle(
+        a.u, a.v, b.u, b.v, c.u, c.v, cam.width, cam.height,
+        [&mask](int x, int y, double, double, double) { mask.at<float>(y, x) = 1.0f; });
   }
   if (box.area() == 0) return;
   // The penumbra: ~50 mm at ~4 m, in pixels of this camera.
@@ -199,8 +199,9 @@ void DrawBody(const Scene& scene, int camera, const Mesh& posed,
                           if (z >= depth.at<float>(y, x) || z >= limit.at<float>(y, x)) return;
                           depth.at<float>(y, x) = z;
                           face.at<int>(y, x) = f;
-                          bary.at<cv::Vec2f>(y, x) = cv::Vec2f(static_cast<float>(w1 * b_inv_z / inv_z),
-                                                               static_cast<float>(w2 * c_inv_z / inv_z));
+                          bary.at<cv::Vec2f>(y, x) =
+                              cv::Vec2f(static_cast<float>(w1 * b_inv_z / inv_z),
+                                        static_cast<float>(w2 * c_inv_z / inv_z));
                         });
   }
   const Eigen::Vector3f light = scene.lighting.direction.cast<float>();

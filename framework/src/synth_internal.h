@@ -236,7 +236,8 @@ void RenderSequence(Scene& scene, const SynthOptions& options, const std::string
 Mesh MocapRestMesh(const SkinnedMesh& mesh, const std::vector<std::string>& link_names);
 
 // A BVH clip (options.mocap) driving a skinned mesh, rendered by RenderSequence.
-void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const std::string& out_dir,
+void SynthesizeMocap(const BodyModel& model, const SynthOptions& options,
+                     const std::string& out_dir,
                      const std::function<void(int done, int total)>& progress, Scene& scene,
                      const std::vector<std::string>& link_names);
 

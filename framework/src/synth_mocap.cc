@@ -1,5 +1,3 @@
-#include "synth_internal.h"
-
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -12,6 +10,7 @@
 #include "mocap/bvh.h"
 #include "mocap/ik.h"
 #include "mocap/skinned_mesh.h"
+#include "synth_internal.h"
 
 namespace mocap::synth_internal {
 
@@ -19,24 +18,44 @@ namespace {
 
 // ---- Real motion capture: a BVH clip drives a skinned mesh -----------------------------------
 
-
 // Mesh bone -> clip joint. The MakeHuman rig uses CMU names; the Boxing_Toes clip has its own.
 std::map<std::string, std::string> DefaultJointMap(const SkinnedMesh& mesh, const BvhClip& clip) {
   const bool cmu_clip = clip.JointIndex("LeftUpLeg") >= 0;
-  static const std::map<std::string, std::string> kToBoxing = {
-      {"Hips", "Hips"}, {"LowerBack", "Ab"}, {"Spine1", "Chest"}, {"Neck", "Neck"}, {"Head", "Head"},
-      {"LeftShoulder", "LeftCollar"}, {"LeftArm", "LeftShoulder"}, {"LeftForeArm", "LeftElbow"},
-      {"LeftHand", "LeftWrist"}, {"RightShoulder", "RightCollar"}, {"RightArm", "RightShoulder"},
-      {"RightForeArm", "RightElbow"}, {"RightHand", "RightWrist"}, {"LeftUpLeg", "LeftHip"},
-      {"LeftLeg", "LeftKnee"}, {"LeftFoot", "LeftAnkle"}, {"LeftToeBase", "LeftToes"},
-      {"RightUpLeg", "RightHip"}, {"RightLeg", "RightKnee"}, {"RightFoot", "RightAnkle"},
-      {"RightToeBase", "RightToes"}};
+  static const std::map<std::string, std::string> kToBoxing = {{"Hips", "Hips"},
+                                                               {"LowerBack", "Ab"},
+                                                               {"Spine1", "Chest"},
+                                                               {"Neck", "Neck"},
+                                                               {"Head", "Head"},
+                                                               {"LeftShoulder", "LeftCollar"},
+                                                               {"LeftArm", "LeftShoulder"},
+                                                               {"LeftForeArm", "LeftElbow"},
+                                                               {"LeftHand", "LeftWrist"},
+                                                               {"RightShoulder", "RightCollar"},
+                                                               {"RightArm", "RightShoulder"},
+                                                               {"RightForeArm", "RightElbow"},
+                                                               {"RightHand", "RightWrist"},
+                                                               {"LeftUpLeg", "LeftHip"},
+                                                               {"LeftLeg", "LeftKnee"},
+                                                               {"LeftFoot", "LeftAnkle"},
+                                                               {"LeftToeBase", "LeftToes"},
+                                                               {"RightUpLeg", "RightHip"},
+                                                               {"RightLeg", "RightKnee"},
+                                                               {"RightFoot", "RightAnkle"},
+                                                               {"RightToeBase", "RightToes"}};
   // Generated meshes: bones named after the links.
   static const std::map<std::string, std::string> kLinksToCmu = {
-      {"torso", "Hips"}, {"head", "Head"}, {"left_upper_arm", "LeftArm"}, {"left_lower_arm", "LeftForeArm"},
-      {"right_upper_arm", "RightArm"}, {"right_lower_arm", "RightForeArm"}, {"left_upper_leg", "LeftUpLeg"},
-      {"left_lower_leg", "LeftLeg"}, {"right_upper_leg", "RightUpLeg"}, {"right_lower_leg", "RightLeg"},
-      {"left_foot", "LeftFoot"}, {"right_foot", "RightFoot"}};
+      {"torso", "Hips"},
+      {"head", "Head"},
+      {"left_upper_arm", "LeftArm"},
+      {"left_lower_arm", "LeftForeArm"},
+      {"right_upper_arm", "RightArm"},
+      {"right_lower_arm", "RightForeArm"},
+      {"left_upper_leg", "LeftUpLeg"},
+      {"left_lower_leg", "LeftLeg"},
+      {"right_upper_leg", "RightUpLeg"},
+      {"right_lower_leg", "RightLeg"},
+      {"left_foot", "LeftFoot"},
+      {"right_foot", "RightFoot"}};
   std::map<std::string, std::string> map;
   for (const SkinBone& b : mesh.bones) {
     std::string joint = b.name;
@@ -65,7 +84,8 @@ Mesh MocapRestMesh(const SkinnedMesh& mesh, const std::vector<std::string>& link
 //   M_b(t) = T(p_j(t)) * R_j(t) R_j(rest)^-1 * Q_b * T(-head_b),
 // where Q_b turns the mesh's rest bone direction (A-pose) onto the clip's rest direction (the
 // T-pose of zero channels): the rest-pose correction. Unmapped bones follow their parent.
-void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const std::string& out_dir,
+void SynthesizeMocap(const BodyModel& model, const SynthOptions& options,
+                     const std::string& out_dir,
                      const std::function<void(int done, int total)>& progress, Scene& scene,
                      const std::vector<std::string>& link_names) {
   const nlohmann::json& mo = options.mocap;
@@ -81,9 +101,10 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
     throw std::runtime_error(file + ": " + e.what());
   }
   if (clip_frames.empty() || clip_frames.back() > static_cast<double>(clip.frames.size() - 1)) {
-    throw std::runtime_error(file + ": " + std::to_string(clip.frames.size()) + " frames at " +
-                             std::to_string(clip.fps()) + " Hz cannot give " + std::to_string(options.frames) +
-                             " frames at " + std::to_string(options.fps) + " Hz from frame " + std::to_string(first));
+    throw std::runtime_error(
+        file + ": " + std::to_string(clip.frames.size()) + " frames at " +
+        std::to_string(clip.fps()) + " Hz cannot give " + std::to_string(options.frames) +
+        " frames at " + std::to_string(options.fps) + " Hz from frame " + std::to_string(first));
   }
   // The surface.
   BodyDimensions generic;
@@ -96,15 +117,19 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
   std::map<std::string, std::string> joint_map = DefaultJointMap(mesh, clip);
   if (mo.contains("joint_map")) {
     for (auto it = mo["joint_map"].begin(); it != mo["joint_map"].end(); ++it) {
-      if (mesh.BoneIndex(it.key()) < 0) throw std::runtime_error("mocap.joint_map: the mesh has no bone " + it.key());
-      if (clip.JointIndex(it.value()) < 0) throw std::runtime_error("mocap.joint_map: " + file + " has no joint " + it.value().get<std::string>());
+      if (mesh.BoneIndex(it.key()) < 0)
+        throw std::runtime_error("mocap.joint_map: the mesh has no bone " + it.key());
+      if (clip.JointIndex(it.value()) < 0)
+        throw std::runtime_error("mocap.joint_map: " + file + " has no joint " +
+                                 it.value().get<std::string>());
       joint_map[it.key()] = it.value();
     }
   }
   const int nb = static_cast<int>(mesh.bones.size());
   std::vector<int> bone_joint(nb, -1);
   for (int b = 0; b < nb; ++b) {
-    if (auto it = joint_map.find(mesh.bones[b].name); it != joint_map.end()) bone_joint[b] = clip.JointIndex(it->second);
+    if (auto it = joint_map.find(mesh.bones[b].name); it != joint_map.end())
+      bone_joint[b] = clip.JointIndex(it->second);
   }
   // The clip's rest pose: every channel zero.
   BvhClip rest_clip = clip;
@@ -113,7 +138,8 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
   // A bone's direction partner: the clip joint of its first mapped child bone.
   auto child_joint = [&](int b) {
     for (int c = 0; c < nb; ++c) {
-      if (mesh.bones[c].parent == b && bone_joint[c] >= 0 && bone_joint[c] != bone_joint[b]) return bone_joint[c];
+      if (mesh.bones[c].parent == b && bone_joint[c] >= 0 && bone_joint[c] != bone_joint[b])
+        return bone_joint[c];
     }
     return -1;
   };
@@ -126,7 +152,8 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
     const double clip_len = (rest[c].translation() - rest[j].translation()).norm();
     if (mesh_len > 1 && clip_len > 1) ratios.push_back(clip_len / mesh_len);
   }
-  if (ratios.size() < 4) throw std::runtime_error(file + ": fewer than 4 mesh bones map onto clip joints");
+  if (ratios.size() < 4)
+    throw std::runtime_error(file + ": fewer than 4 mesh bones map onto clip joints");
   std::nth_element(ratios.begin(), ratios.begin() + ratios.size() / 2, ratios.end());
   const float scale = static_cast<float>(ratios[ratios.size() / 2]);
   for (auto& v : mesh.mesh.vertices) v *= scale;
@@ -138,8 +165,8 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
   for (int b = 0; b < nb; ++b) {
     const int j = bone_joint[b], c = child_joint(b);
     if (j >= 0 && c >= 0) {
-      correction[b] = Eigen::Quaterniond::FromTwoVectors(mesh.bones[b].tail - mesh.bones[b].head,
-                                                         rest[c].translation() - rest[j].translation());
+      correction[b] = Eigen::Quaterniond::FromTwoVectors(
+          mesh.bones[b].tail - mesh.bones[b].head, rest[c].translation() - rest[j].translation());
     } else if (mesh.bones[b].parent >= 0) {
       correction[b] = correction[mesh.bones[b].parent];
     }
@@ -148,7 +175,8 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
   // lowest ankle of the sequence at 70 mm.
   EndpointJointMap endpoint_map = DefaultEndpointMap(clip);
   if (mo.contains("endpoint_map")) {
-    for (auto it = mo["endpoint_map"].begin(); it != mo["endpoint_map"].end(); ++it) endpoint_map[it.key()] = it.value();
+    for (auto it = mo["endpoint_map"].begin(); it != mo["endpoint_map"].end(); ++it)
+      endpoint_map[it.key()] = it.value();
   }
   const int nf = options.frames;
   std::vector<std::vector<Eigen::Isometry3d>> globals(nf);
@@ -159,7 +187,8 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
     globals[f] = BvhGlobalTransforms(clip, clip_frames[f], conv);
     endpoints[f] = BvhEndpoints(clip, clip_frames[f], conv, endpoint_map);
     centre += endpoints[f].col(kTorsoDistal) / nf;
-    lowest = std::min({lowest, endpoints[f](2, kLeftLowerLegDistal), endpoints[f](2, kRightLowerLegDistal)});
+    lowest = std::min(
+        {lowest, endpoints[f](2, kLeftLowerLegDistal), endpoints[f](2, kRightLowerLegDistal)});
   }
   const Eigen::Vector3d shift(-centre.x(), -centre.y(), 70.0 - lowest);
   for (int f = 0; f < nf; ++f) {
@@ -168,20 +197,22 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
   }
   // Labels and look: each vertex's dominant bone -> its tracking link.
   const Mesh rest_mesh = MocapRestMesh(mesh, link_names);
-  scene.look = MakeBodyLook(rest_mesh, link_names,
-                            std::vector<Eigen::Isometry3d>(link_names.size(), Eigen::Isometry3d::Identity()),
-                            options);
+  scene.look = MakeBodyLook(
+      rest_mesh, link_names,
+      std::vector<Eigen::Isometry3d>(link_names.size(), Eigen::Isometry3d::Identity()), options);
   scene.vignette = MakeVignette(options.width, options.height);
   auto pose = [&](int f, Mesh* posed) {
     std::vector<Eigen::Isometry3d> m(nb);
     for (int b = 0; b < nb; ++b) {
       const int j = bone_joint[b];
       if (j < 0) {
-        m[b] = mesh.bones[b].parent >= 0 ? m[mesh.bones[b].parent] : Eigen::Isometry3d(Eigen::Translation3d(shift));
+        m[b] = mesh.bones[b].parent >= 0 ? m[mesh.bones[b].parent]
+                                         : Eigen::Isometry3d(Eigen::Translation3d(shift));
         continue;
       }
       Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-      t.linear() = globals[f][j].linear() * rest[j].linear().transpose() * correction[b].toRotationMatrix();
+      t.linear() =
+          globals[f][j].linear() * rest[j].linear().transpose() * correction[b].toRotationMatrix();
       t.translation() = globals[f][j].translation() - t.linear() * mesh.bones[b].head;
       m[b] = t;
     }
@@ -195,13 +226,16 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
   // top on the CMU clips, 15 mm on Boxing_Toes); HumanEva's headDistal is the top of the
   // subject's head, and the tracker sees the rendered head. "head_top": "clip" keeps Head_End.
   double head_top_offset = 0;
-  const auto head_link = std::find(link_names.begin(), link_names.end(), "head") - link_names.begin();
-  if (mo.value("head_top", std::string("mesh")) == "mesh" && head_link < static_cast<long>(link_names.size())) {
+  const auto head_link =
+      std::find(link_names.begin(), link_names.end(), "head") - link_names.begin();
+  if (mo.value("head_top", std::string("mesh")) == "mesh" &&
+      head_link < static_cast<long>(link_names.size())) {
     Mesh posed;
     std::vector<Eigen::Vector3d> head;
     for (int f = 0; f < nf; ++f) {
       pose(f, &posed);
-      const Eigen::Vector3d neck = endpoints[f].col(kHeadProximal), top = endpoints[f].col(kHeadDistal);
+      const Eigen::Vector3d neck = endpoints[f].col(kHeadProximal),
+                            top = endpoints[f].col(kHeadDistal);
       if (!neck.allFinite() || !top.allFinite()) continue;
       head.clear();
       for (size_t v = 0; v < posed.vertices.size(); ++v) {
@@ -231,13 +265,18 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options, const 
   double rms_mean = 0;
   for (double v : rms) rms_mean += v / rms.size();
   nlohmann::json extra = SynthOptionsToJson(options);
-  extra["subject_dimensions"] = {
-      {"torso_length", dims.torso_length}, {"head_length", dims.head_length},
-      {"shoulder_half_width", dims.shoulder_half_width}, {"shoulder_height", dims.shoulder_height},
-      {"hip_half_width", dims.hip_half_width}, {"hip_drop", dims.hip_drop},
-      {"upper_arm_length", dims.upper_arm_length}, {"lower_arm_length", dims.lower_arm_length},
-      {"upper_leg_length", dims.upper_leg_length}, {"lower_leg_length", dims.lower_leg_length},
-      {"foot_length", dims.foot_length}, {"ankles", dims.ankles}};
+  extra["subject_dimensions"] = {{"torso_length", dims.torso_length},
+                                 {"head_length", dims.head_length},
+                                 {"shoulder_half_width", dims.shoulder_half_width},
+                                 {"shoulder_height", dims.shoulder_height},
+                                 {"hip_half_width", dims.hip_half_width},
+                                 {"hip_drop", dims.hip_drop},
+                                 {"upper_arm_length", dims.upper_arm_length},
+                                 {"lower_arm_length", dims.lower_arm_length},
+                                 {"upper_leg_length", dims.upper_leg_length},
+                                 {"lower_leg_length", dims.lower_leg_length},
+                                 {"foot_length", dims.foot_length},
+                                 {"ankles", dims.ankles}};
   extra["ik"] = {{"rms_mm_mean", rms_mean}, {"max_mm", worst}};
   extra["mesh_scale"] = scale;
   extra["head_top_offset_mm"] = head_top_offset;

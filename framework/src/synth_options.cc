@@ -1,5 +1,3 @@
-#include "synth_internal.h"
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -8,6 +6,7 @@
 #include <vector>
 
 #include "mocap/config.h"
+#include "synth_internal.h"
 
 namespace mocap::synth_internal {
 
@@ -52,11 +51,13 @@ void ReadSynthOptions(ConfigReader* r, SynthOptions* o) {
     const SynthOptions::Light& d = o->light;
     const std::vector<double> dir =
         l.Doubles("direction", {d.direction.x(), d.direction.y(), d.direction.z()});
-    if (dir.size() != 3) throw ConfigError(light.ChildPointer("direction"), "must be 3 numbers [x, y, z]");
+    if (dir.size() != 3)
+      throw ConfigError(light.ChildPointer("direction"), "must be 3 numbers [x, y, z]");
     const Eigen::Vector3d v(dir[0], dir[1], dir[2]);
     // The shadow is cast along the light onto the floor: the light must come from above.
     if (!(v.norm() > 0) || v.z() < 0.1 * v.norm()) {
-      throw ConfigError(light.ChildPointer("direction"), "must point upwards (z > 0.1 |direction|), towards the light");
+      throw ConfigError(light.ChildPointer("direction"),
+                        "must point upwards (z > 0.1 |direction|), towards the light");
     }
     o->light.direction = v;
     o->light.ambient = l.Double("ambient", d.ambient, 0, 2);
@@ -79,7 +80,8 @@ void ReadSynthOptions(ConfigReader* r, SynthOptions* o) {
   const ConfigNode mocap = r->Child("mocap");
   if (!mocap.json().is_null()) {
     ConfigReader m(mocap);
-    if (m.String("file", "").empty()) throw ConfigError(mocap.ChildPointer("file"), "missing key (a BVH file)");
+    if (m.String("file", "").empty())
+      throw ConfigError(mocap.ChildPointer("file"), "missing key (a BVH file)");
     m.Double("unit_mm", 1.0, 1e-6, 1e6);
     m.Int("first_frame", 0, 0, 100000000);
     m.Bool("ankles", true);

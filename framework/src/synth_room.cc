@@ -1,10 +1,10 @@
-#include "synth_internal.h"
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <utility>
 #include <vector>
+
+#include "synth_internal.h"
 
 namespace mocap::synth_internal {
 

@@ -1,6 +1,6 @@
-#include "synth_internal.h"
-
 #include <opencv2/imgproc.hpp>
+
+#include "synth_internal.h"
 
 namespace mocap::synth_internal {
 

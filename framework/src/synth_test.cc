@@ -391,8 +391,9 @@ namespace mocap {
 namespace {
 
 // Real motion capture drives the rendered skinned body: every clip endpoint (the ground truth)
-// projects inside the rendered person, the top of the head on the rendered head's top, and the fitted ground-truth states reproduce the clip's
-// joints up to the model mismatch (rigid torso vs a bending spine).
+// projects inside the rendered person, the top of the head on the rendered head's top, and the
+// fitted ground-truth states reproduce the clip's joints up to the model mismatch (rigid torso vs a
+// bending spine).
 void CheckMocapSequence(const std::string& bvh, double unit_mm, const std::string& mesh_file) {
   const auto model = MakeConeBody();
   TempDir dir("mocap");
@@ -422,7 +423,8 @@ void CheckMocapSequence(const std::string& bvh, double unit_mm, const std::strin
       cv::dilate(mask, loose, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(11, 11)));
       EXPECT_GT(cv::countNonZero(dilated), 500);
       auto inside = [](const cv::Mat& m, const Eigen::Vector2d& uv) {
-        const int x = static_cast<int>(std::lround(uv.x())), y = static_cast<int>(std::lround(uv.y()));
+        const int x = static_cast<int>(std::lround(uv.x())),
+                  y = static_cast<int>(std::lround(uv.y()));
         return x >= 0 && y >= 0 && x < m.cols && y < m.rows && m.at<uint8_t>(y, x) != 0;
       };
       Eigen::Vector2d neck;
@@ -435,7 +437,8 @@ void CheckMocapSequence(const std::string& bvh, double unit_mm, const std::strin
         if (e == kHeadDistal) {
           // And on the rendered head's top, not inside the head: 3 px further out is background
           // (the clip's Head_End lies 6-7 px inside the head on the CMU walk).
-          EXPECT_FALSE(inside(mask, uv + 3.0 * (uv - neck).normalized())) << "head top below the rendered head's";
+          EXPECT_FALSE(inside(mask, uv + 3.0 * (uv - neck).normalized()))
+              << "head top below the rendered head's";
         }
       }
     }
@@ -445,13 +448,15 @@ void CheckMocapSequence(const std::string& bvh, double unit_mm, const std::strin
 const char* kBoxing = "/usr/share/assimp/models/BVH/Boxing_Toes.bvh";
 
 TEST(SynthMocap, BoxingClipDrivesAGeneratedSkinnedBody) {
-  if (!fs::exists(kBoxing)) GTEST_SKIP() << kBoxing << " not found (Debian package assimp-testmodels)";
+  if (!fs::exists(kBoxing))
+    GTEST_SKIP() << kBoxing << " not found (Debian package assimp-testmodels)";
   CheckMocapSequence(kBoxing, 10.0, "");
 }
 
 TEST(SynthMocap, BoxingClipDrivesTheMakeHumanMesh) {
   const std::string mesh = testing::SharedFile("makehuman-male/mesh.obj");
-  if (!fs::exists(kBoxing)) GTEST_SKIP() << kBoxing << " not found (Debian package assimp-testmodels)";
+  if (!fs::exists(kBoxing))
+    GTEST_SKIP() << kBoxing << " not found (Debian package assimp-testmodels)";
   if (mesh.empty()) GTEST_SKIP() << "makehuman-male/mesh.obj not found (shared test data absent)";
   CheckMocapSequence(kBoxing, 10.0, mesh);
 }

@@ -41,8 +41,8 @@ Tracker::Tracker(const PluginRegistry& registry, const Json& run, const Json& mo
       throw ConfigError(p + "/type", "must be a string naming a search plugin");
     }
     stage_types_.push_back(search[i]["type"].get<std::string>());
-    auto stage = registry.CreateSearch(stage_types_.back(),
-                                       ConfigNode(OptionsOf(search[i]), p + "/options"), p + "/type");
+    auto stage = registry.CreateSearch(
+        stage_types_.back(), ConfigNode(OptionsOf(search[i]), p + "/options"), p + "/type");
     // A stage learns the model and what the likelihood offers before it is asked anything.
     try {
       stage->Configure(*model_, caps);
@@ -99,8 +99,9 @@ const State& Tracker::PrepareFrame(int frame, const std::vector<cv::Mat>& images
     throw std::logic_error("Tracker: StartSequence and Start come before the first frame");
   }
   if (static_cast<int>(images.size()) != num_cameras_) {
-    throw std::runtime_error("frame " + std::to_string(frame) + ": " + std::to_string(images.size()) +
-                             " images for " + std::to_string(num_cameras_) + " cameras");
+    throw std::runtime_error("frame " + std::to_string(frame) + ": " +
+                             std::to_string(images.size()) + " images for " +
+                             std::to_string(num_cameras_) + " cameras");
   }
   predicted_ = prediction_->Predict(*model_);
   context_->ResetFrameStats();

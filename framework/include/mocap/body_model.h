@@ -18,8 +18,8 @@ enum class DofKind {
 };
 
 struct LinkInfo {
-  std::string name;  // "torso", "head", "left_upper_arm", ...
-  int parent = -1;   // index into links, -1 for the root (torso)
+  std::string name;    // "torso", "head", "left_upper_arm", ...
+  int parent = -1;     // index into links, -1 for the root (torso)
   int dof_offset = 0;  // first coordinate of this link's block in the state
   int dof_count = 0;
 };
@@ -27,11 +27,26 @@ struct LinkInfo {
 // The 20 HumanEva endpoints (proximal and distal end of 10 segments, docs/method.md §6), in this
 // order. Models without a segment (none today) return NaN for it.
 enum Endpoint : int {
-  kTorsoProximal, kTorsoDistal, kHeadProximal, kHeadDistal,
-  kLeftUpperArmProximal, kLeftUpperArmDistal, kLeftLowerArmProximal, kLeftLowerArmDistal,
-  kRightUpperArmProximal, kRightUpperArmDistal, kRightLowerArmProximal, kRightLowerArmDistal,
-  kLeftUpperLegProximal, kLeftUpperLegDistal, kLeftLowerLegProximal, kLeftLowerLegDistal,
-  kRightUpperLegProximal, kRightUpperLegDistal, kRightLowerLegProximal, kRightLowerLegDistal,
+  kTorsoProximal,
+  kTorsoDistal,
+  kHeadProximal,
+  kHeadDistal,
+  kLeftUpperArmProximal,
+  kLeftUpperArmDistal,
+  kLeftLowerArmProximal,
+  kLeftLowerArmDistal,
+  kRightUpperArmProximal,
+  kRightUpperArmDistal,
+  kRightLowerArmProximal,
+  kRightLowerArmDistal,
+  kLeftUpperLegProximal,
+  kLeftUpperLegDistal,
+  kLeftLowerLegProximal,
+  kLeftLowerLegDistal,
+  kRightUpperLegProximal,
+  kRightUpperLegDistal,
+  kRightLowerLegProximal,
+  kRightLowerLegDistal,
   kNumEndpoints
 };
 const char* EndpointName(int endpoint);

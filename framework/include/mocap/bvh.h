@@ -68,8 +68,8 @@ std::vector<Eigen::Isometry3d> BvhGlobalTransforms(const BvhClip& clip, double f
 // position lies beyond the clip's last frame.
 std::vector<double> ResampleFrames(const BvhClip& clip, int first, int count, double fps);
 
-// Which clip joint stands for each HumanEva endpoint (docs/method.md §6): a table from endpoint name
-// (EndpointName) to joint name. The default is chosen from the joint names present:
+// Which clip joint stands for each HumanEva endpoint (docs/method.md §6): a table from endpoint
+// name (EndpointName) to joint name. The default is chosen from the joint names present:
 //   endpoint                         CMU (LeftUpLeg present)   Boxing_Toes (LeftHip present)
 //   torsoProximal, headProximal      Neck (thorax)             Neck
 //   torsoDistal (pelvis)             LeftUpLeg+RightUpLeg      LeftHip+RightHip

@@ -13,15 +13,15 @@ namespace mocap {
 //   u = fc1 (xd + alpha_c yd) + cc1;   v = fc2 yd + cc2
 // Pixel (0, 0) is the centre of the top-left pixel.
 struct Camera {
-  std::string name;             // e.g. "C1"
-  int width = 656;              // px (not stored in .cal; kept in the sequence header)
-  int height = 490;             // px
-  Eigen::Vector2d fc{500, 500}; // focal lengths, px
-  Eigen::Vector2d cc{328, 245}; // principal point, px
-  double alpha_c = 0.0;         // skew coefficient
+  std::string name;              // e.g. "C1"
+  int width = 656;               // px (not stored in .cal; kept in the sequence header)
+  int height = 490;              // px
+  Eigen::Vector2d fc{500, 500};  // focal lengths, px
+  Eigen::Vector2d cc{328, 245};  // principal point, px
+  double alpha_c = 0.0;          // skew coefficient
   Eigen::Matrix<double, 5, 1> kc = Eigen::Matrix<double, 5, 1>::Zero();  // distortion
-  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();  // world -> camera rotation
-  Eigen::Vector3d T = Eigen::Vector3d::Zero();      // world -> camera translation, mm
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();                       // world -> camera rotation
+  Eigen::Vector3d T = Eigen::Vector3d::Zero();  // world -> camera translation, mm
 
   // Projects a world point (mm). Returns false when the point is at or behind the camera
   // plane (Xc.z <= 0); `uv` is then left untouched.

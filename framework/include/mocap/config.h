@@ -27,7 +27,8 @@ class ConfigError : public std::runtime_error {
 // A JSON value together with its JSON pointer inside the whole document.
 class ConfigNode {
  public:
-  ConfigNode(const Json& value, std::string pointer) : value_(&value), pointer_(std::move(pointer)) {}
+  ConfigNode(const Json& value, std::string pointer)
+      : value_(&value), pointer_(std::move(pointer)) {}
   const Json& json() const { return *value_; }
   const std::string& pointer() const { return pointer_; }
   std::string ChildPointer(const std::string& key) const;

@@ -14,9 +14,9 @@
 namespace mocap {
 
 struct ExperimentOptions {
-  std::string out_dir;            // overrides /output/dir when not empty
-  bool quiet = false;             // no progress lines
-  int max_frames = -1;            // cap the frames of every run (smoke tests), -1: all
+  std::string out_dir;  // overrides /output/dir when not empty
+  bool quiet = false;   // no progress lines
+  int max_frames = -1;  // cap the frames of every run (smoke tests), -1: all
 };
 
 // Everything `mocap run` would refuse, for every run, without tracking: each plugin's options,

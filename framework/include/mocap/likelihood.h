@@ -1,8 +1,8 @@
 // The likelihood interface: scores a batch of poses against one frame's images.
 #pragma once
 
-#include <opencv2/core.hpp>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <vector>
 
 #include "mocap/body_model.h"

@@ -22,9 +22,9 @@ struct RunSpec {
   std::string name;    // unique within the experiment, filesystem-safe
   std::string config;  // grid labels without the repeat, e.g. "HD_p50" ("" without grid)
   int repeat = 0;
-  int index = 0;       // position in the expanded grid (the order of summary.json's runs)
+  int index = 0;  // position in the expanded grid (the order of summary.json's runs)
   std::uint64_t seed = 1;
-  Json manifest;       // resolved: grid removed, edits applied
+  Json manifest;  // resolved: grid removed, edits applied
 };
 
 // Reads a manifest file, applies `--set` edits (recorded under "overrides"), and checks the top

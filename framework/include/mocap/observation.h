@@ -26,11 +26,11 @@ inline double FragmentDistance(const Fragment& p, const Fragment& q, double lamb
 }
 
 struct ForegroundOptions {
-  double threshold = 30.0;   // colour difference (max over BGR channels, 0..255) that counts
-  int open_radius = 1;       // px, morphological opening removes speckle noise
-  int close_radius = 3;      // px, closing fills small holes
+  double threshold = 30.0;          // colour difference (max over BGR channels, 0..255) that counts
+  int open_radius = 1;              // px, morphological opening removes speckle noise
+  int close_radius = 3;             // px, closing fills small holes
   double min_area_fraction = 0.05;  // keep components of at least this fraction of the largest
-  double blur_sigma = 1.0;   // px, Gaussian blur of both images before differencing
+  double blur_sigma = 1.0;          // px, Gaussian blur of both images before differencing
 };
 
 // Background subtraction: |image - background| > threshold, then opening, closing and keeping the
@@ -40,12 +40,12 @@ cv::Mat ExtractForeground(const cv::Mat& image_bgr, const cv::Mat& background_bg
                           const ForegroundOptions& options);
 
 struct EdgeOptions {
-  bool appearance = true;        // "SA" when true (silhouette + appearance), "S" when false
-  double canny_low = 40.0;       // Canny hysteresis thresholds on the gray image
+  bool appearance = true;   // "SA" when true (silhouette + appearance), "S" when false
+  double canny_low = 40.0;  // Canny hysteresis thresholds on the gray image
   double canny_high = 100.0;
-  int foreground_dilation = 3;   // px: appearance edges must lie in the dilated foreground
+  int foreground_dilation = 3;        // px: appearance edges must lie in the dilated foreground
   double mask_smoothing_sigma = 1.5;  // px, Gaussian smoothing of the mask for silhouette theta
-  int max_fragments = 1000;      // N_obs: deterministic subsampling (even stride) above this
+  int max_fragments = 1000;           // N_obs: deterministic subsampling (even stride) above this
 };
 
 // Oriented observation fragments O^c: silhouette boundary pixels (theta from the smoothed mask's

@@ -1,4 +1,5 @@
-// Building blocks of the annealing searches (APF, ISA and their decomposed forms, docs/method.md §5).
+// Building blocks of the annealing searches (APF, ISA and their decomposed forms, docs/method.md
+// §5).
 #pragma once
 
 #include <random>

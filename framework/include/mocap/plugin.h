@@ -26,13 +26,13 @@
 namespace mocap {
 
 struct PluginInfo {
-  std::uint32_t abi_version;   // MOCAP_PLUGIN_ABI_VERSION the plugin was built with
-  std::uint32_t struct_size;   // sizeof(PluginInfo) at build time
-  const char* kind;            // "model", "likelihood" or "search"
-  const char* name;            // the manifest's "type"
-  const char* summary;         // one line for `mocap plugins`
-  const char* options_help;    // "key (default): meaning" lines, '\n'-separated
-  const char* fingerprint;     // compiler + build date, for provenance records
+  std::uint32_t abi_version;  // MOCAP_PLUGIN_ABI_VERSION the plugin was built with
+  std::uint32_t struct_size;  // sizeof(PluginInfo) at build time
+  const char* kind;           // "model", "likelihood" or "search"
+  const char* name;           // the manifest's "type"
+  const char* summary;        // one line for `mocap plugins`
+  const char* options_help;   // "key (default): meaning" lines, '\n'-separated
+  const char* fingerprint;    // compiler + build date, for provenance records
 };
 
 }  // namespace mocap
@@ -42,14 +42,17 @@ struct PluginInfo {
 
 // Defines the two exported symbols of a plugin. `Class` must have a constructor taking
 // (const mocap::ConfigNode& options) that validates the block and throws ConfigError.
-#define MOCAP_DEFINE_PLUGIN(KIND, Interface, Class, NAME, SUMMARY, OPTIONS_HELP)              \
-  extern "C" MOCAP_EXPORT const mocap::PluginInfo* mocap_plugin_info() {                      \
-    static const mocap::PluginInfo info{MOCAP_PLUGIN_ABI_VERSION, sizeof(mocap::PluginInfo), \
-                                        KIND, NAME, SUMMARY, OPTIONS_HELP,                    \
-                                        "gcc " __VERSION__ " " __DATE__ " " __TIME__};        \
-    return &info;                                                                             \
-  }                                                                                           \
-  extern "C" MOCAP_EXPORT mocap::Interface* mocap_create_##Interface(                          \
-      const mocap::ConfigNode& o) {                                                           \
-    return new Class(o);                                                                      \
+#define MOCAP_DEFINE_PLUGIN(KIND, Interface, Class, NAME, SUMMARY, OPTIONS_HELP)                   \
+  extern "C" MOCAP_EXPORT const mocap::PluginInfo* mocap_plugin_info() {                           \
+    static const mocap::PluginInfo info{MOCAP_PLUGIN_ABI_VERSION,                                  \
+                                        sizeof(mocap::PluginInfo),                                 \
+                                        KIND,                                                      \
+                                        NAME,                                                      \
+                                        SUMMARY,                                                   \
+                                        OPTIONS_HELP,                                              \
+                                        "gcc " __VERSION__ " " __DATE__ " " __TIME__};             \
+    return &info;                                                                                  \
+  }                                                                                                \
+  extern "C" MOCAP_EXPORT mocap::Interface* mocap_create_##Interface(const mocap::ConfigNode& o) { \
+    return new Class(o);                                                                           \
   }

@@ -27,7 +27,8 @@ ProjectedVertex ProjectVertex(const Camera& camera, const Eigen::Vector3f& world
 // holds no pixel centre of the image cover nothing.
 class TriangleScan {
  public:
-  TriangleScan(double x0, double y0, double x1, double y1, double x2, double y2, int cols, int rows);
+  TriangleScan(double x0, double y0, double x1, double y1, double x2, double y2, int cols,
+               int rows);
   bool empty() const { return empty_; }
   // The triangle's bounding box clipped to the image (empty Rect when empty()).
   cv::Rect box() const;
@@ -77,7 +78,7 @@ struct RenderBuffers {
 };
 
 struct RasterOptions {
-  int scale_down = 1;      // render at (width / scale_down, height / scale_down)
+  int scale_down = 1;  // render at (width / scale_down, height / scale_down)
   bool want_normals = false;
 };
 

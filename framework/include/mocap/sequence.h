@@ -26,9 +26,9 @@ struct SequenceHeader {
   int frame_count = 0;
   std::vector<std::string> camera_names;
   int width = 656, height = 490;
-  nlohmann::json model;          // {"type": ..., "options": {...}} of the generating model
+  nlohmann::json model;  // {"type": ..., "options": {...}} of the generating model
   std::string image_format = "png";
-  nlohmann::json extra;          // free-form provenance (synth options, seed, ...)
+  nlohmann::json extra;  // free-form provenance (synth options, seed, ...)
 };
 
 class SequenceReader {

@@ -20,26 +20,36 @@ namespace mocap {
 
 // Segment lengths and joint offsets, mm.
 struct BodyDimensions {
-  double torso_length = 520;     // pelvis to neck
-  double head_length = 240;      // neck to top of head
+  double torso_length = 520;  // pelvis to neck
+  double head_length = 240;   // neck to top of head
   double shoulder_half_width = 185;
   double shoulder_height = 470;  // above the pelvis
   double hip_half_width = 95;
-  double hip_drop = 60;          // hip joints below the pelvis
+  double hip_drop = 60;  // hip joints below the pelvis
   double upper_arm_length = 290;
   double lower_arm_length = 260;
   double upper_leg_length = 430;
   double lower_leg_length = 420;
-  double foot_length = 180;      // ankle to toe (12-link model)
-  bool ankles = false;           // 12 links / 27 DOF when true
+  double foot_length = 180;  // ankle to toe (12-link model)
+  bool ankles = false;       // 12 links / 27 DOF when true
 
   // Reads the keys of this struct from `reader` (same names); ranges checked.
   void Read(ConfigReader* reader);
 };
 
 enum SkeletonLink : int {
-  kTorso, kHead, kLeftUpperArm, kLeftLowerArm, kRightUpperArm, kRightLowerArm,
-  kLeftUpperLeg, kLeftLowerLeg, kRightUpperLeg, kRightLowerLeg, kLeftFoot, kRightFoot
+  kTorso,
+  kHead,
+  kLeftUpperArm,
+  kLeftLowerArm,
+  kRightUpperArm,
+  kRightLowerArm,
+  kLeftUpperLeg,
+  kLeftLowerLeg,
+  kRightUpperLeg,
+  kRightLowerLeg,
+  kLeftFoot,
+  kRightFoot
 };
 
 // Everything of BodyModel but the surface; plugins add the mesh.

@@ -43,7 +43,8 @@ struct SynthOptions {
   // one directional light, shade = ambient + diffuse * max(0, n . light) on the body and the
   // room; the body's shadow is cast along it onto the floor and darkens it by `shadow` (0..1).
   struct Light {
-    Eigen::Vector3d direction{0.35, -0.5, 1.0};  // towards the light, world; normalised on use; z > 0
+    Eigen::Vector3d direction{0.35, -0.5,
+                              1.0};  // towards the light, world; normalised on use; z > 0
     double ambient = 0.55;
     double diffuse = 0.5;
     double shadow = 0.3;
@@ -52,7 +53,8 @@ struct SynthOptions {
   nlohmann::json model_config = {{"type", "cone_body"}, {"options", nlohmann::json::object()}};
   // Real motion capture instead of a procedural motion (key "mocap"; null: procedural):
   //   {"file": "clip.bvh", "unit_mm": 56.444, "first_frame": 0, "ankles": true, "head_top": "mesh",
-  //    "joint_map": {"<mesh bone>": "<clip joint>"}, "endpoint_map": {"<endpoint>": "<joint>" or "<joint>+<joint>" (their mean)}}
+  //    "joint_map": {"<mesh bone>": "<clip joint>"}, "endpoint_map": {"<endpoint>": "<joint>" or
+  //    "<joint>+<joint>" (their mean)}}
   // The clip is resampled to `fps`, drives every bone of the rendered skinned mesh, and gives the
   // ground-truth endpoints; the ground-truth states are fitted to them by inverse kinematics
   // (ik.h) with limb lengths fitted once per sequence (stored as extra.subject_dimensions).
@@ -92,7 +94,8 @@ void Synthesize(const BodyModel& model, const SynthOptions& options, const std::
 // `finish(folder)` (may be empty) adds files to the private folder before the rename. When
 // `made_meanwhile()` (may be empty) says another process completed `out_dir` in the meantime, the
 // private copy is discarded. Throws std::runtime_error naming `out_dir` if the rename fails.
-void SynthesizeInPlace(const BodyModel& model, const SynthOptions& options, const std::string& out_dir,
+void SynthesizeInPlace(const BodyModel& model, const SynthOptions& options,
+                       const std::string& out_dir,
                        const std::function<void(int done, int total)>& progress,
                        const std::function<void(const std::string& folder)>& finish = {},
                        const std::function<bool()>& made_meanwhile = {});

@@ -28,10 +28,10 @@ namespace mocap {
 
 // What one Track() call did.
 struct FrameEstimate {
-  State predicted;                   // X-bar
-  State estimate;                    // the last stage's result
-  std::int64_t evaluations = 0;      // poses scored, all stages
-  std::vector<double> layer_costs;   // ensemble mean cost per layer, all stages in order
+  State predicted;                  // X-bar
+  State estimate;                   // the last stage's result
+  std::int64_t evaluations = 0;     // poses scored, all stages
+  std::vector<double> layer_costs;  // ensemble mean cost per layer, all stages in order
 };
 
 class Tracker {

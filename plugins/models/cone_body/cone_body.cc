@@ -80,17 +80,22 @@ class ConeBodyModel final : public SkeletonBodyModel {
                 {0.3, 0.85 * o.head_radius, 0.95 * o.head_radius},
                 {0.75, o.head_radius * 0.9, o.head_radius},
                 {1, 0.45 * o.head_radius, 0.5 * o.head_radius}};
-      case kLeftUpperArm: case kRightUpperArm:
+      case kLeftUpperArm:
+      case kRightUpperArm:
         return {{0, o.upper_arm_radius, o.upper_arm_radius},
                 {1, o.lower_arm_radius, o.lower_arm_radius}};
-      case kLeftLowerArm: case kRightLowerArm:
+      case kLeftLowerArm:
+      case kRightLowerArm:
         return {{0, o.lower_arm_radius, o.lower_arm_radius}, {1, o.wrist_radius, o.wrist_radius}};
-      case kLeftUpperLeg: case kRightUpperLeg:
+      case kLeftUpperLeg:
+      case kRightUpperLeg:
         return {{0, o.upper_leg_radius, o.upper_leg_radius}, {1, o.knee_radius, o.knee_radius}};
-      case kLeftLowerLeg: case kRightLowerLeg:
+      case kLeftLowerLeg:
+      case kRightLowerLeg:
         return {{0, o.knee_radius, o.knee_radius}, {1, o.ankle_radius, o.ankle_radius}};
       default:  // feet: flatter than wide
-        return {{0, o.foot_radius, o.foot_radius * 0.8}, {1, o.foot_radius * 0.8, o.foot_radius * 0.5}};
+        return {{0, o.foot_radius, o.foot_radius * 0.8},
+                {1, o.foot_radius * 0.8, o.foot_radius * 0.5}};
     }
   }
 
@@ -155,9 +160,10 @@ class ConeBodyModel final : public SkeletonBodyModel {
 }  // namespace
 }  // namespace mocap
 
-MOCAP_DEFINE_PLUGIN("model", BodyModel, mocap::ConeBodyModel, "cone_body",
-                    "HumanEva-I style body of truncated cones: 10 links / 25 DOF, or 12 / 27 with ankles",
-                    "ankles (false): add 1-DOF feet (12 links / 27 DOF)\n"
-                    "segments (12): vertices around each cone\n"
-                    "torso_length, head_length, upper_arm_length, ... (mm): segment lengths\n"
-                    "torso_radius_bottom, head_radius, upper_leg_radius, ... (mm): cone radii")
+MOCAP_DEFINE_PLUGIN(
+    "model", BodyModel, mocap::ConeBodyModel, "cone_body",
+    "HumanEva-I style body of truncated cones: 10 links / 25 DOF, or 12 / 27 with ankles",
+    "ankles (false): add 1-DOF feet (12 links / 27 DOF)\n"
+    "segments (12): vertices around each cone\n"
+    "torso_length, head_length, upper_arm_length, ... (mm): segment lengths\n"
+    "torso_radius_bottom, head_radius, upper_leg_radius, ... (mm): cone radii")

@@ -35,7 +35,6 @@ namespace {
 
 constexpr double kDeg = M_PI / 180.0;
 
-
 // Many mesh bones map onto one tracking link: BoneLinks (skinned_mesh.h), the rule the mocap
 // synthesizer renders its clothing and labels with too; the "bone_map" option overrides entries.
 
@@ -56,7 +55,7 @@ struct Prepared {
   std::vector<int> bone_link;  // per bone
   std::vector<int> top_bone;   // per link: its bone nearest the root
   MeshJoints joints;
-  BodyDimensions fitted;       // the dimensions fitted to the mesh (before explicit options)
+  BodyDimensions fitted;  // the dimensions fitted to the mesh (before explicit options)
 };
 
 // Per link, the bone mapped to it nearest the root ("top bone"), -1 if none.
@@ -169,9 +168,9 @@ void FitMeshJoints(const SkinnedMesh& skin, const std::vector<int>& bone_link,
 
 // The dimensions' lengths and offsets, for comparing them.
 std::vector<double> DimensionValues(const BodyDimensions& d) {
-  return {d.torso_length,      d.head_length,      d.shoulder_half_width, d.shoulder_height,
-          d.hip_half_width,    d.hip_drop,         d.upper_arm_length,    d.lower_arm_length,
-          d.upper_leg_length,  d.lower_leg_length, d.foot_length};
+  return {d.torso_length,     d.head_length,      d.shoulder_half_width, d.shoulder_height,
+          d.hip_half_width,   d.hip_drop,         d.upper_arm_length,    d.lower_arm_length,
+          d.upper_leg_length, d.lower_leg_length, d.foot_length};
 }
 
 bool SameDimensions(const BodyDimensions& a, const BodyDimensions& b) {
@@ -409,8 +408,8 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
   // kinematics), minimising the squared distances of the model points (link, point in the
   // link's frame) to their mesh targets; hinges stay within their limits.
   static void RefineLimb(const SkeletonBodyModel& sk, const std::vector<int>& dofs,
-                  const std::vector<std::pair<int, Eigen::Vector3d>>& points,
-                  const std::vector<Eigen::Vector3d>& targets, State* x) {
+                         const std::vector<std::pair<int, Eigen::Vector3d>>& points,
+                         const std::vector<Eigen::Vector3d>& targets, State* x) {
     const int n = static_cast<int>(dofs.size());
     const int m = 3 * static_cast<int>(points.size());
     auto residual = [&](const State& s) {

@@ -76,8 +76,7 @@ TEST(SkinnedMeshPlugin, RetargetedBonesStartAtTheModelsJoints) {
   Mesh rest_fitted, posed;
   fitted->PoseMesh(fitted->DefaultPose(), &rest_fitted);  // = the loaded mesh, placed
   m->PoseMesh(x_rest, &posed);
-  const Eigen::Vector3d place =
-      (rest_fitted.vertices[0] - loaded.mesh.vertices[0]).cast<double>();
+  const Eigen::Vector3d place = (rest_fitted.vertices[0] - loaded.mesh.vertices[0]).cast<double>();
   const Endpoints e = m->ComputeEndpoints(x_rest);
   // At X_rest every bone is only translated (posed - rest = sum_b w_b shift_b for every vertex):
   // the bones' shifts by least squares over all vertices, exact for pure translations.

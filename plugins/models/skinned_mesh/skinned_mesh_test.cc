@@ -11,17 +11,17 @@
 #include <map>
 #include <memory>
 #include <random>
-#include <tuple>
 #include <set>
 #include <thread>
+#include <tuple>
 
 #include "mocap/camera.h"
 #include "mocap/config.h"
 #include "mocap/plugin.h"
 #include "mocap/render.h"
 #include "mocap/skeleton.h"
-#include "synth_internal.h"  // the synthesizer's labelling (framework/src, private)
 #include "skinned_mesh_test_util.h"
+#include "synth_internal.h"  // the synthesizer's labelling (framework/src, private)
 #include "test_data.h"
 
 namespace mocap {
@@ -371,7 +371,8 @@ TEST(SkinnedMeshPlugin, TheSynthesizerLinksTheGeneratedMeshsBonesAsThePlugin) {
     ASSERT_NE(skeleton, nullptr);
     const std::vector<std::string> names = LinkNames(*m);
     const SkinnedMesh generated = GenerateSkinnedMesh(*skeleton);  // what the plugin generated
-    EXPECT_EQ(synth_internal::MocapRestMesh(generated, names).vertex_link, m->RestMesh().vertex_link);
+    EXPECT_EQ(synth_internal::MocapRestMesh(generated, names).vertex_link,
+              m->RestMesh().vertex_link);
     BodyDimensions with_feet;
     with_feet.ankles = true;
     const SkinnedMesh synth_mesh = GenerateSkinnedMesh(KinematicSkeleton(with_feet));
@@ -398,7 +399,8 @@ TEST(SkinnedMeshPlugin, TheSynthesizerLinksTheMakeHumanBonesAsThePlugin) {
     const std::vector<std::string> names = LinkNames(*m);
     const std::vector<int> links = BoneLinks(loaded, names);
     for (size_t b = 0; b < loaded.bones.size(); ++b) {
-      EXPECT_EQ(names[links[b]], ExpectedLink(loaded.bones[b].name, ankles)) << loaded.bones[b].name;
+      EXPECT_EQ(names[links[b]], ExpectedLink(loaded.bones[b].name, ankles))
+          << loaded.bones[b].name;
     }
     const Mesh labelled = synth_internal::MocapRestMesh(loaded, names);
     const Mesh& rest = m->RestMesh();
@@ -549,7 +551,6 @@ TEST(SkinnedMeshPlugin, PoseMeshIsThreadSafe) {
   t1.join();
   t2.join();
   for (size_t k = 0; k < poses.size(); ++k) EXPECT_EQ(serial[k].vertices, parallel[k].vertices);
-
 }
 
 }  // namespace

@@ -64,8 +64,8 @@ AnnealingOptions ReadOptions(const ConfigNode& node) {
   // Options of one variant only are refused by the others: a silent no-op ruins an experiment.
   auto refuse = [&](const char* key, const char* applies_to) {
     if (r.Has(key)) {
-      throw ConfigError(node.ChildPointer(key),
-                        std::string("applies to ") + applies_to + " only, not to " MOCAP_SEARCH_NAME);
+      throw ConfigError(node.ChildPointer(key), std::string("applies to ") + applies_to +
+                                                    " only, not to " MOCAP_SEARCH_NAME);
     }
   };
   if (!kIsa && !kDecomposed) {
@@ -74,7 +74,8 @@ AnnealingOptions ReadOptions(const ConfigNode& node) {
     refuse("crossover", "apf");
   }
   if (kDecomposed) {
-    o.per_subspace_beta = r.Choice("beta", "per_subspace", {"per_subspace", "shared"}) == "per_subspace";
+    o.per_subspace_beta =
+        r.Choice("beta", "per_subspace", {"per_subspace", "shared"}) == "per_subspace";
     o.marginal.augment_torso = r.Bool("augment_torso", o.marginal.augment_torso);
     o.marginal.chain = r.Choice("marginal", "chain", {"chain", "conditional"}) == "chain";
   } else {
@@ -90,8 +91,9 @@ class AnnealingSearch final : public SearchStage {
 
   void Configure(const BodyModel&, const LikelihoodCapabilities& caps) override {
     if (kDecomposed && !caps.per_link_costs) {
-      throw std::runtime_error("the decomposed search needs per-link costs; the likelihood gives "
-                               "none (set its option decompose: true)");
+      throw std::runtime_error(
+          "the decomposed search needs per-link costs; the likelihood gives "
+          "none (set its option decompose: true)");
     }
   }
 
@@ -136,8 +138,8 @@ class AnnealingSearch final : public SearchStage {
     for (State& s : *x) {
       for (int d = 0; d < s.size(); ++d) {
         const double sd = kinds[d] == DofKind::kTranslation ? o_.init_translation_mm
-                          : d < root_dofs                    ? o_.init_global_rad
-                                                             : o_.init_joint_rad;
+                          : d < root_dofs                   ? o_.init_global_rad
+                                                            : o_.init_joint_rad;
         s[d] += sd * g(rng);
       }
       model.ReflectIntoLimits(&s);
@@ -152,8 +154,9 @@ class AnnealingSearch final : public SearchStage {
       return w;
     }
     if (costs.link.cols() == 0) {
-      throw std::runtime_error("decomposed search needs a likelihood with per-link costs "
-                               "(e.g. ocm with decompose: true)");
+      throw std::runtime_error(
+          "decomposed search needs a likelihood with per-link costs "
+          "(e.g. ocm with decompose: true)");
     }
     const Eigen::MatrixXd psi = MarginalCosts(model, costs.link, o_.marginal);
     const double shared_beta = o_.per_subspace_beta ? 0.0 : SolveBeta(costs.total, o_.alpha);
@@ -241,23 +244,21 @@ class AnnealingSearch final : public SearchStage {
 #define MOCAP_ALPHA_HELP "alpha (0.5): survival-rate target ESS/N of each layer's weights\n"
 #endif
 #if MOCAP_ANNEALING_DECOMPOSED
-#define MOCAP_VARIANT_HELP                                                      \
-  "covariance (block): full | block | diagonal\n"                              \
-  "beta (per_subspace): per_subspace | shared\n"                               \
-  "marginal (chain): chain | conditional\n"                                    \
+#define MOCAP_VARIANT_HELP                        \
+  "covariance (block): full | block | diagonal\n" \
+  "beta (per_subspace): per_subspace | shared\n"  \
+  "marginal (chain): chain | conditional\n"       \
   "augment_torso (true): the torso's marginal cost includes its children's"
 #elif MOCAP_ANNEALING_ISA
 #define MOCAP_VARIANT_HELP "covariance (diagonal): full | block | diagonal"
 #else
-#define MOCAP_VARIANT_HELP                         \
+#define MOCAP_VARIANT_HELP                           \
   "covariance (diagonal): full | block | diagonal\n" \
   "crossover (0): per-coordinate crossover probability"
 #endif
 
-MOCAP_DEFINE_PLUGIN("search", SearchStage, mocap::AnnealingSearch, MOCAP_SEARCH_NAME,
-                    MOCAP_SEARCH_SUMMARY,
-                    "layers (10), particles (100): the budget is layers x particles per frame\n"
-                    MOCAP_ALPHA_HELP
-                    "gamma (0.4), delta_mm2 (1), delta_rad2 (0.0001): adaptive diffusion\n"
-                    "init_translation_mm (30), init_global_rad (0.05), init_joint_rad (0.15)\n"
-                    MOCAP_VARIANT_HELP)
+MOCAP_DEFINE_PLUGIN(
+    "search", SearchStage, mocap::AnnealingSearch, MOCAP_SEARCH_NAME, MOCAP_SEARCH_SUMMARY,
+    "layers (10), particles (100): the budget is layers x particles per frame\n" MOCAP_ALPHA_HELP
+    "gamma (0.4), delta_mm2 (1), delta_rad2 (0.0001): adaptive diffusion\n"
+    "init_translation_mm (30), init_global_rad (0.05), init_joint_rad (0.15)\n" MOCAP_VARIANT_HELP)

@@ -14,9 +14,9 @@ namespace mocap {
 namespace {
 
 struct RefineOptions {
-  int iterations = 10;       // line-search iterations (each costs about 2D+1 evaluations + line search)
-  double step_mm = 4.0;      // central-difference step for translations
-  double step_rad = 0.02;    // and for angles
+  int iterations = 10;   // line-search iterations (each costs about 2D+1 evaluations + line search)
+  double step_mm = 4.0;  // central-difference step for translations
+  double step_rad = 0.02;  // and for angles
 };
 
 RefineOptions ReadOptions(const ConfigNode& node) {
@@ -90,7 +90,9 @@ class CeresRefine final : public SearchStage {
   // Wolfe line search evaluates gradients at its trial steps), plus the final comparison of
   // start and result. PsiFunction refuses evaluations beyond it, which ends the solve.
   std::int64_t SamplesPerFrame() const override { return Budget() + 2; }
-  std::int64_t Budget() const { return static_cast<std::int64_t>(o_.iterations) * 3 * (2 * dofs_ + 1); }
+  std::int64_t Budget() const {
+    return static_cast<std::int64_t>(o_.iterations) * 3 * (2 * dofs_ + 1);
+  }
 
   State Run(const State& start, SearchContext& ctx) override {
     const int d = static_cast<int>(start.size());
@@ -124,7 +126,8 @@ class CeresRefine final : public SearchStage {
 }  // namespace
 }  // namespace mocap
 
-MOCAP_DEFINE_PLUGIN("search", SearchStage, mocap::CeresRefine, "ceres_refine",
-                    "Local refinement of the estimate with Ceres (L-BFGS line search, finite differences)",
-                    "iterations (10): line-search iterations\n"
-                    "step_mm (4), step_rad (0.02): central-difference steps")
+MOCAP_DEFINE_PLUGIN(
+    "search", SearchStage, mocap::CeresRefine, "ceres_refine",
+    "Local refinement of the estimate with Ceres (L-BFGS line search, finite differences)",
+    "iterations (10): line-search iterations\n"
+    "step_mm (4), step_rad (0.02): central-difference steps")

@@ -15,10 +15,10 @@ namespace mocap {
 namespace {
 
 struct PartitionedOptions {
-  int layers = 1;           // sweeps over the partitions
-  int particles = 50;       // per partition step: a sweep costs particles x links evaluations
-  double alpha = 0.5;       // survival-rate target of each partition's weights
-  double gamma = 0.4;       // later sweeps diffuse with gamma x the particle covariance of the block
+  int layers = 1;      // sweeps over the partitions
+  int particles = 50;  // per partition step: a sweep costs particles x links evaluations
+  double alpha = 0.5;  // survival-rate target of each partition's weights
+  double gamma = 0.4;  // later sweeps diffuse with gamma x the particle covariance of the block
   double init_translation_mm = 20, init_global_rad = 0.03, init_joint_rad = 0.05;
   MarginalOptions marginal;
 };
@@ -45,8 +45,9 @@ class PartitionedSampling final : public SearchStage {
 
   void Configure(const BodyModel& model, const LikelihoodCapabilities& caps) override {
     if (!caps.per_link_costs) {
-      throw std::runtime_error("partitioned sampling needs per-link costs; the likelihood gives "
-                               "none (set its option decompose: true)");
+      throw std::runtime_error(
+          "partitioned sampling needs per-link costs; the likelihood gives "
+          "none (set its option decompose: true)");
     }
     links_ = static_cast<int>(model.links().size());
   }
@@ -78,7 +79,8 @@ class PartitionedSampling final : public SearchStage {
           }
         } else {
           Eigen::MatrixXd cov = o_.gamma * SampleCovariance(x, off, n);
-          for (int i = 0; i < n; ++i) cov(i, i) += kinds[off + i] == DofKind::kTranslation ? 1.0 : 1e-4;
+          for (int i = 0; i < n; ++i)
+            cov(i, i) += kinds[off + i] == DofKind::kTranslation ? 1.0 : 1e-4;
           Diffuse(cov, off, &x, ctx.rng());
         }
         for (State& s : x) model.ReflectIntoLimits(&s);
