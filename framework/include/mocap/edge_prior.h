@@ -20,8 +20,15 @@ struct EdgePrior {
   Eigen::VectorXd label_mass;
 };
 
-// `observed` is O^c, `model` is Pi^c(X-bar) with link labels in [0, num_links); `lambda` is d_P's
-// orientation weight (px/rad); `temperature` is T.
+// Eqs. (9), (4), (5) from the distances alone, for any kind of observation feature (edge
+// fragments, foreground pixels, ...): `distances` is |O| x L, D_l(o_i) = the distance of
+// observation i to link l's model features in X-bar; the caller puts its D_occ in the column of
+// a link without model features (occluded). `temperature` is T.
+EdgePrior EdgePriorFromDistances(const Eigen::MatrixXd& distances, double temperature);
+
+// The edge prior of fragments: D_l(o_i) = min_{p in Pi_l} d_P(o_i, p) and D_occ as above, then
+// EdgePriorFromDistances. `observed` is O^c, `model` is Pi^c(X-bar) with link labels in
+// [0, num_links); `lambda` is d_P's orientation weight (px/rad); `temperature` is T.
 EdgePrior ComputeEdgePrior(const std::vector<Fragment>& observed,
                            const std::vector<Fragment>& model, int num_links, double lambda,
                            double temperature);
