@@ -10,15 +10,14 @@
 //   psi^c = mean_o d(o, Pi) + mean_pi d(pi, O)    (Eq. 3), psi = mean over cameras
 //   phi_l^c = sum_i W_{l,i} d(o_i, Pi) + mean_{pi in Pi_l} d(pi, O)   (Eq. 6, hard labels Eq. 10)
 //   phi_l = sum_c P(c|l) phi_l^c                  (Eq. 7)
-#include <tbb/blocked_range.h>
-#include <tbb/enumerable_thread_specific.h>
-#include <tbb/parallel_for.h>
-
+// The per-camera scaffolding (parallel preparation, P(c|l), parallel batches, Eqs. 3 and 7) is
+// DecomposedLikelihood's; this file holds the features and the per-camera costs.
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
+#include "mocap/decomposed_likelihood.h"
 #include "mocap/edge_prior.h"
-#include "mocap/likelihood.h"
 #include "mocap/observation.h"
 #include "mocap/plugin.h"
 #include "mocap/render.h"
@@ -113,144 +112,107 @@ struct FragmentGrid {
   }
 };
 
-class OcmLikelihood final : public Likelihood {
+class OcmLikelihood final : public DecomposedLikelihood {
  public:
-  explicit OcmLikelihood(const ConfigNode& node) : options_(ReadOptions(node)) {}
-
-  bool decomposable() const override { return options_.decompose; }
-
-  void PrepareSequence(const SequenceInput& sequence, const BodyModel& model) override {
-    model_ = &model;
-    cameras_ = sequence.cameras;
-    backgrounds_ = sequence.backgrounds;
-    num_links_ = static_cast<int>(model.links().size());
-  }
-
-  void PrepareFrame(const FrameInput& frame, const State& prior) override {
-    const BodyModel& model = *model_;
-    const int nc = static_cast<int>(cameras_.size());
-    views_.assign(nc, View{});
-    // Features of each camera are independent: extract them in parallel (deterministic).
-    Mesh prior_mesh;
-    model.PoseMesh(prior, &prior_mesh);
-    tbb::parallel_for(0, nc, [&](int c) {
-      View& v = views_[c];
-      v.foreground = ExtractForeground(frame.images[c], backgrounds_[c], options_.foreground);
-      v.fragments = ExtractEdgeFragments(frame.images[c], v.foreground, options_.edges);
-      v.dt = DirectionalDistanceTransform(v.fragments, cameras_[c].width, cameras_[c].height,
-                                          options_.dt);
-      if (options_.decompose) {
-        const std::vector<Fragment> pi = SynthesizeContourFragments(prior_mesh, cameras_[c], options_.contour);
-        v.prior = ComputeEdgePrior(v.fragments, pi, num_links_, options_.Lambda(), options_.temperature);
-      }
-    });
-    std::vector<EdgePrior> priors;
-    for (const View& v : views_) priors.push_back(v.prior);
-    camera_weight_ = options_.decompose ? CameraWeights(priors, !options_.visibility_weights)
-                                        : Eigen::MatrixXd::Constant(num_links_, nc, 1.0 / nc);
-  }
-
-  // P(c|l), L x C (for diagnostics and tests).
-  const Eigen::MatrixXd& camera_weights() const { return camera_weight_; }
-
-  void Evaluate(const std::vector<State>& poses, CostBatch* out) const override {
-    const int n = static_cast<int>(poses.size());
-    out->total.setZero(n);
-    out->link.setZero(options_.decompose ? n : 0, options_.decompose ? num_links_ : 0);
-    tbb::parallel_for(tbb::blocked_range<int>(0, n), [&](const tbb::blocked_range<int>& range) {
-      Scratch& s = scratch_.local();
-      for (int j = range.begin(); j != range.end(); ++j) EvaluateOne(poses[j], j, &s, out);
-    });
-  }
-
-  ObservationView Observation(int c) const override {
-    ObservationView v;
-    v.foreground = views_[c].foreground;
-    v.fragments = views_[c].fragments;
-    const Eigen::MatrixXd& p = views_[c].prior.label_prob;
-    for (int i = 0; i < p.rows(); ++i) p.row(i).maxCoeff(&v.fragments[i].link);
-    v.camera_weights = camera_weight_.col(c);
-    return v;
-  }
+  explicit OcmLikelihood(const ConfigNode& node) : OcmLikelihood(ReadOptions(node)) {}
 
  private:
+  explicit OcmLikelihood(const OcmOptions& options)
+      : DecomposedLikelihood(options.decompose, options.visibility_weights), options_(options) {}
+
   struct View {
     cv::Mat foreground;
-    std::vector<Fragment> fragments;     // O^c
+    std::vector<Fragment> fragments;  // O^c
     DirectionalDistanceTransform dt;
-    EdgePrior prior;                     // Eqs. (4), (9)
   };
-  struct Scratch {
-    Mesh mesh;
+  struct OcmScratch : Scratch {
     FragmentGrid grid;
     std::vector<float> d_obs, d_mod;
-    // Per-camera accumulators of the decomposition, reused across poses (no allocation per sample).
+    // Per-camera accumulators of the decomposition, reused across poses.
     std::vector<double> mod_sum;
     std::vector<int> mod_count;
     Eigen::VectorXd d_obs_double;
   };
 
-  void EvaluateOne(const State& x, int j, Scratch* s, CostBatch* out) const {
-    model_->PoseMesh(x, &s->mesh);
-    const int nc = static_cast<int>(cameras_.size());
+  std::unique_ptr<Scratch> NewScratch() const override { return std::make_unique<OcmScratch>(); }
+
+  void BeginFrame(int num_cameras) override { views_.assign(num_cameras, View{}); }
+
+  void PrepareCamera(int c, const cv::Mat& image, const Mesh* prior_mesh,
+                     EdgePrior* prior) override {
+    const Camera& camera = cameras()[c];
+    View& v = views_[c];
+    v.foreground = ExtractForeground(image, background(c), options_.foreground);
+    v.fragments = ExtractEdgeFragments(image, v.foreground, options_.edges);
+    v.dt = DirectionalDistanceTransform(v.fragments, camera.width, camera.height, options_.dt);
+    if (prior_mesh) {  // Eq. (9) on Pi^c(X-bar)
+      const std::vector<Fragment> pi =
+          SynthesizeContourFragments(*prior_mesh, camera, options_.contour);
+      *prior = ComputeEdgePrior(v.fragments, pi, num_links(), options_.Lambda(),
+                                options_.temperature);
+    }
+  }
+
+  void ObserveCamera(int c, ObservationView* view) const override {
+    view->foreground = views_[c].foreground;
+    view->fragments = views_[c].fragments;
+    const Eigen::MatrixXd& p = edge_prior(c).label_prob;
+    for (int i = 0; i < p.rows(); ++i) p.row(i).maxCoeff(&view->fragments[i].link);
+  }
+
+  double CameraCost(int c, Scratch* scratch, double* link_cost) const override {
+    OcmScratch* s = static_cast<OcmScratch*>(scratch);
+    const Camera& camera = cameras()[c];
+    const View& v = views_[c];
     const float tau = static_cast<float>(options_.dt.truncation);
     const float lambda = static_cast<float>(options_.Lambda());
     const double sigma = options_.sigma;
-    double total = 0;
-    for (int c = 0; c < nc; ++c) {
-      const View& v = views_[c];
-      const std::vector<Fragment> pi = SynthesizeContourFragments(s->mesh, cameras_[c], options_.contour);
-      const int no = static_cast<int>(v.fragments.size());
-      const int nm = static_cast<int>(pi.size());
-      if (nm == 0 || no == 0) {  // nothing to match: the worst cost, rho -> 1 on both terms
-        total += 2.0;
-        if (options_.decompose) out->link.row(j) += 2.0 * camera_weight_.col(c).transpose();
-        continue;
-      }
-      s->grid.Build(pi, cameras_[c].width, cameras_[c].height, tau);
-      s->d_obs.resize(no);
-      s->d_mod.resize(nm);
-      double sum_obs = 0, sum_mod = 0;
-      for (int i = 0; i < no; ++i) {
-        s->d_obs[i] = static_cast<float>(GemanMcClure(s->grid.Nearest(v.fragments[i], lambda, tau), sigma));
-        sum_obs += s->d_obs[i];
-      }
-      for (int k = 0; k < nm; ++k) {
-        s->d_mod[k] = static_cast<float>(GemanMcClure(v.dt.Lookup(pi[k].x, pi[k].y, pi[k].theta), sigma));
-        sum_mod += s->d_mod[k];
-      }
-      const double mean_mod = sum_mod / nm;
-      total += sum_obs / no + mean_mod;  // Eq. (3)
-      if (!options_.decompose) continue;
-      // Eq. (6) with hard model labels (Eq. 10); a link without fragments gets the camera's mean
-      // model->observation distance as a neutral second term.
-      std::vector<double>& mod_sum = s->mod_sum;
-      std::vector<int>& mod_count = s->mod_count;
-      mod_sum.assign(num_links_, 0.0);
-      mod_count.assign(num_links_, 0);
-      for (int k = 0; k < nm; ++k) {
-        mod_sum[pi[k].link] += s->d_mod[k];
-        ++mod_count[pi[k].link];
-      }
-      // Converted once per camera, not once per link.
-      s->d_obs_double = Eigen::Map<const Eigen::VectorXf>(s->d_obs.data(), no).cast<double>();
-      for (int l = 0; l < num_links_; ++l) {
-        const double a = v.prior.weights.row(l).dot(s->d_obs_double);
-        const double b = mod_count[l] > 0 ? mod_sum[l] / mod_count[l] : mean_mod;
-        out->link(j, l) += camera_weight_(l, c) * (a + b);  // Eq. (7)
-      }
+    const int L = num_links();
+    const std::vector<Fragment> pi = SynthesizeContourFragments(s->mesh, camera, options_.contour);
+    const int no = static_cast<int>(v.fragments.size());
+    const int nm = static_cast<int>(pi.size());
+    if (nm == 0 || no == 0) {  // nothing to match: the worst cost, rho -> 1 on both terms
+      if (link_cost) std::fill(link_cost, link_cost + L, 2.0);
+      return 2.0;
     }
-    out->total[j] = total / nc;
+    s->grid.Build(pi, camera.width, camera.height, tau);
+    s->d_obs.resize(no);
+    s->d_mod.resize(nm);
+    double sum_obs = 0, sum_mod = 0;
+    for (int i = 0; i < no; ++i) {
+      s->d_obs[i] =
+          static_cast<float>(GemanMcClure(s->grid.Nearest(v.fragments[i], lambda, tau), sigma));
+      sum_obs += s->d_obs[i];
+    }
+    for (int k = 0; k < nm; ++k) {
+      s->d_mod[k] =
+          static_cast<float>(GemanMcClure(v.dt.Lookup(pi[k].x, pi[k].y, pi[k].theta), sigma));
+      sum_mod += s->d_mod[k];
+    }
+    const double mean_mod = sum_mod / nm;
+    const double psi = sum_obs / no + mean_mod;  // Eq. (3)
+    if (!link_cost) return psi;
+    // Eq. (6) with hard model labels (Eq. 10); a link without fragments gets the camera's mean
+    // model->observation distance as a neutral second term.
+    s->mod_sum.assign(L, 0.0);
+    s->mod_count.assign(L, 0);
+    for (int k = 0; k < nm; ++k) {
+      s->mod_sum[pi[k].link] += s->d_mod[k];
+      ++s->mod_count[pi[k].link];
+    }
+    // Converted once per camera, not once per link.
+    s->d_obs_double = Eigen::Map<const Eigen::VectorXf>(s->d_obs.data(), no).cast<double>();
+    const EdgePrior& prior = edge_prior(c);
+    for (int l = 0; l < L; ++l) {
+      const double a = prior.weights.row(l).dot(s->d_obs_double);
+      const double b = s->mod_count[l] > 0 ? s->mod_sum[l] / s->mod_count[l] : mean_mod;
+      link_cost[l] = a + b;
+    }
+    return psi;
   }
 
   OcmOptions options_;
-  const BodyModel* model_ = nullptr;
-  std::vector<Camera> cameras_;
-  std::vector<cv::Mat> backgrounds_;
-  int num_links_ = 0;
   std::vector<View> views_;
-  Eigen::MatrixXd camera_weight_;  // L x C: P(c|l)
-  mutable tbb::enumerable_thread_specific<Scratch> scratch_;
 };
 
 }  // namespace

@@ -36,18 +36,15 @@
 //             the observation, hard rendered labels for the model, Eq. 10); an empty M_l
 //             takes the camera's |M \ F| / |M| as a neutral second term
 //   phi_l = sum_c P(c|l) phi_l^c                                        (Eq. 7)
-#include <tbb/blocked_range.h>
-#include <tbb/enumerable_thread_specific.h>
-#include <tbb/parallel_for.h>
-
+// The per-camera scaffolding (parallel preparation, P(c|l), parallel batches, Eqs. 3 and 7) is
+// DecomposedLikelihood's; this file holds the features and the per-camera costs.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <limits>
 #include <opencv2/imgproc.hpp>
 
+#include "mocap/decomposed_likelihood.h"
 #include "mocap/edge_prior.h"
-#include "mocap/likelihood.h"
 #include "mocap/observation.h"
 #include "mocap/plugin.h"
 #include "mocap/render.h"
@@ -124,58 +121,14 @@ double MeanAllPairsDistance(const std::vector<cv::Point2f>& a, const std::vector
   return sum / static_cast<double>(count);
 }
 
-class SilhouetteLikelihood final : public Likelihood {
+class SilhouetteLikelihood final : public DecomposedLikelihood {
  public:
-  explicit SilhouetteLikelihood(const ConfigNode& node) : options_(ReadOptions(node)) {}
-
-  bool decomposable() const override { return options_.decompose; }
-
-  void PrepareSequence(const SequenceInput& sequence, const BodyModel& model) override {
-    model_ = &model;
-    cameras_ = sequence.cameras;
-    backgrounds_ = sequence.backgrounds;
-    num_links_ = static_cast<int>(model.links().size());
-  }
-
-  void PrepareFrame(const FrameInput& frame, const State& prior) override {
-    const BodyModel& model = *model_;
-    const int nc = static_cast<int>(cameras_.size());
-    views_.assign(nc, View{});
-    Mesh prior_mesh;
-    if (options_.decompose) model.PoseMesh(prior, &prior_mesh);
-    // Cameras are independent: prepare them in parallel (each writes only its own View).
-    tbb::parallel_for(0, nc, [&](int c) {
-      View& v = views_[c];
-      v.foreground = ExtractForeground(frame.images[c], backgrounds_[c], options_.foreground);
-      v.fragments = ExtractEdgeFragments(frame.images[c], v.foreground, options_.edges);
-      Downsample(v.foreground, cameras_[c], &v);
-      if (options_.decompose) PrepareEdgePrior(prior_mesh, cameras_[c], &v);
-    });
-    std::vector<EdgePrior> priors;
-    for (const View& v : views_) priors.push_back(v.prior);
-    camera_weight_ = options_.decompose ? CameraWeights(priors, !options_.visibility_weights)
-                                        : Eigen::MatrixXd::Constant(num_links_, nc, 1.0 / nc);
-  }
-
-  void Evaluate(const std::vector<State>& poses, CostBatch* out) const override {
-    const int n = static_cast<int>(poses.size());
-    out->total.setZero(n);
-    out->link.setZero(options_.decompose ? n : 0, options_.decompose ? num_links_ : 0);
-    tbb::parallel_for(tbb::blocked_range<int>(0, n), [&](const tbb::blocked_range<int>& range) {
-      Scratch& s = scratch_.local();
-      for (int j = range.begin(); j != range.end(); ++j) EvaluateOne(poses[j], j, &s, out);
-    });
-  }
-
-  ObservationView Observation(int c) const override {
-    ObservationView v;
-    v.foreground = views_[c].foreground;
-    v.fragments = views_[c].fragments;
-    if (options_.decompose) v.camera_weights = camera_weight_.col(c);
-    return v;
-  }
+  explicit SilhouetteLikelihood(const ConfigNode& node) : SilhouetteLikelihood(ReadOptions(node)) {}
 
  private:
+  explicit SilhouetteLikelihood(const SilhouetteOptions& options)
+      : DecomposedLikelihood(options.decompose, options.visibility_weights), options_(options) {}
+
   struct View {
     cv::Mat foreground;                // full resolution, CV_8U 0/255
     std::vector<Fragment> fragments;   // silhouette boundary, link = argmax P(l|o,c)
@@ -183,13 +136,31 @@ class SilhouetteLikelihood final : public Likelihood {
     cv::Mat fg_index;                  // CV_32S: index of the low-res foreground pixel, else -1
     std::vector<cv::Point> fg_pixels;  // low-res foreground pixels, in fg_index order
     int fg_count = 0;                  // |F|
-    EdgePrior prior;                   // label_prob |F| x L, weights L x |F|, label_mass L
   };
-  struct Scratch {
-    Mesh mesh;
+  struct SilhouetteScratch : Scratch {
     std::vector<int> model_count, model_miss;  // |M_l|, |M_l \ F|
     Eigen::VectorXd uncovered;                 // sum_p W_{l,p} [p in F \ M]
   };
+
+  std::unique_ptr<Scratch> NewScratch() const override {
+    return std::make_unique<SilhouetteScratch>();
+  }
+
+  void BeginFrame(int num_cameras) override { views_.assign(num_cameras, View{}); }
+
+  void PrepareCamera(int c, const cv::Mat& image, const Mesh* prior_mesh,
+                     EdgePrior* prior) override {
+    View& v = views_[c];
+    v.foreground = ExtractForeground(image, background(c), options_.foreground);
+    v.fragments = ExtractEdgeFragments(image, v.foreground, options_.edges);
+    Downsample(v.foreground, cameras()[c], &v);
+    if (prior_mesh) *prior = LabelPrior(*prior_mesh, cameras()[c], &v);
+  }
+
+  void ObserveCamera(int c, ObservationView* view) const override {
+    view->foreground = views_[c].foreground;
+    view->fragments = views_[c].fragments;
+  }
 
   // F at the render grid: block (x, y) covers full-resolution pixels [xs, xs + s) x [ys, ys + s),
   // whose centre is where RasterizeMesh samples low-res pixel (x, y). Foreground iff at least
@@ -221,10 +192,10 @@ class SilhouetteLikelihood final : public Likelihood {
     v->fg_count = static_cast<int>(v->fg_pixels.size());
   }
 
-  // The edge-prior analogue (Eqs. 4, 9) for one camera from the prior mesh; also labels the
+  // The edge-prior analogue (Eqs. 4, 5, 9) for one camera from the prior mesh; also labels the
   // boundary fragments with their most probable link.
-  void PrepareEdgePrior(const Mesh& prior_mesh, const Camera& camera, View* v) const {
-    const int L = num_links_;
+  EdgePrior LabelPrior(const Mesh& prior_mesh, const Camera& camera, View* v) const {
+    const int L = num_links();
     const int s = options_.scale_down;
     const cv::Mat labels = RasterizeMesh(prior_mesh, camera, RasterOptions{}).labels;
     // Distances are only needed near F and M(X-bar): the distance transforms run on the bounding
@@ -285,91 +256,61 @@ class SilhouetteLikelihood final : public Likelihood {
     }
     for (int k = 0; k < nfrag; ++k) d_frag.row(k).minCoeff(&v->fragments[k].link);
 
-    // Eq. (9), softmax of -D/T shifted by the row minimum so that small T does not underflow.
-    EdgePrior& prior = v->prior;
-    prior.label_prob.resize(nf, L);
-    for (int i = 0; i < nf; ++i) {
-      const double dmin = d.row(i).minCoeff();
-      double z = 0;
-      for (int l = 0; l < L; ++l) {
-        prior.label_prob(i, l) = std::exp(-(d(i, l) - dmin) / options_.temperature);
-        z += prior.label_prob(i, l);
-      }
-      prior.label_prob.row(i) /= z;
-    }
-    prior.label_mass = prior.label_prob.colwise().sum().transpose();
-    // Eq. (4); column p of the L x |F| matrix is contiguous, which is what Evaluate adds up.
-    prior.weights.setZero(L, nf);
-    for (int l = 0; l < L; ++l) {
-      if (prior.label_mass[l] > 0) {
-        prior.weights.row(l) = prior.label_prob.col(l).transpose() / prior.label_mass[l];
-      }
-    }
+    // Eqs. (9), (4), (5).
+    return EdgePriorFromDistances(d, options_.temperature);
   }
 
-  void EvaluateOne(const State& x, int j, Scratch* s, CostBatch* out) const {
-    model_->PoseMesh(x, &s->mesh);
-    const int nc = static_cast<int>(cameras_.size());
-    const int L = num_links_;
-    const bool decompose = options_.decompose;
+  double CameraCost(int c, Scratch* scratch, double* link_cost) const override {
+    SilhouetteScratch* s = static_cast<SilhouetteScratch*>(scratch);
+    const int L = num_links();
+    const bool decompose = link_cost != nullptr;
     RasterOptions raster;
     raster.scale_down = options_.scale_down;
-    double total = 0;
-    for (int c = 0; c < nc; ++c) {
-      const View& v = views_[c];
-      const cv::Mat labels = RasterizeMesh(s->mesh, cameras_[c], raster).labels;
-      s->model_count.assign(L, 0);
-      s->model_miss.assign(L, 0);
-      s->uncovered.setZero(L);
-      int model_total = 0, model_miss = 0, fg_miss = 0;
-      const double* w = decompose ? v.prior.weights.data() : nullptr;
-      // One pass over the low-res image: M \ F per rendered link, and F \ M with its weights.
-      for (int y = 0; y < labels.rows; ++y) {
-        const int* lab = labels.ptr<int>(y);
-        const uint8_t* f = v.low.ptr<uint8_t>(y);
-        const int* index = v.fg_index.ptr<int>(y);
-        for (int px = 0; px < labels.cols; ++px) {
-          const int l = lab[px];
-          if (l >= 0) {
-            ++model_total;
-            const int miss = f[px] == 0;
-            model_miss += miss;
-            if (decompose) {
-              ++s->model_count[l];
-              s->model_miss[l] += miss;
-            }
-          } else if (f[px]) {
-            ++fg_miss;
-            if (decompose) {
-              s->uncovered +=
-                  Eigen::Map<const Eigen::VectorXd>(w + std::ptrdiff_t{index[px]} * L, L);
-            }
+    const View& v = views_[c];
+    const cv::Mat labels = RasterizeMesh(s->mesh, cameras()[c], raster).labels;
+    s->model_count.assign(L, 0);
+    s->model_miss.assign(L, 0);
+    s->uncovered.setZero(L);
+    int model_total = 0, model_miss = 0, fg_miss = 0;
+    const double* w = decompose ? edge_prior(c).weights.data() : nullptr;
+    // One pass over the low-res image: M \ F per rendered link, and F \ M with its weights.
+    for (int y = 0; y < labels.rows; ++y) {
+      const int* lab = labels.ptr<int>(y);
+      const uint8_t* f = v.low.ptr<uint8_t>(y);
+      const int* index = v.fg_index.ptr<int>(y);
+      for (int px = 0; px < labels.cols; ++px) {
+        const int l = lab[px];
+        if (l >= 0) {
+          ++model_total;
+          const int miss = f[px] == 0;
+          model_miss += miss;
+          if (decompose) {
+            ++s->model_count[l];
+            s->model_miss[l] += miss;
+          }
+        } else if (f[px]) {
+          ++fg_miss;
+          if (decompose) {
+            s->uncovered += Eigen::Map<const Eigen::VectorXd>(w + std::ptrdiff_t{index[px]} * L, L);
           }
         }
       }
-      const double obs_term = v.fg_count > 0 ? static_cast<double>(fg_miss) / v.fg_count : 0.0;
-      const double model_term =
-          model_total > 0 ? static_cast<double>(model_miss) / model_total : 1.0;
-      total += 0.5 * (obs_term + model_term);
-      if (!decompose) continue;
+    }
+    const double obs_term = v.fg_count > 0 ? static_cast<double>(fg_miss) / v.fg_count : 0.0;
+    const double model_term = model_total > 0 ? static_cast<double>(model_miss) / model_total : 1.0;
+    if (decompose) {
       for (int l = 0; l < L; ++l) {
         const double b = s->model_count[l] > 0
                              ? static_cast<double>(s->model_miss[l]) / s->model_count[l]
                              : model_term;
-        out->link(j, l) += camera_weight_(l, c) * (s->uncovered[l] + b);  // Eqs. (6), (7)
+        link_cost[l] = s->uncovered[l] + b;  // Eq. (6)
       }
     }
-    out->total[j] = total / nc;
+    return 0.5 * (obs_term + model_term);
   }
 
   SilhouetteOptions options_;
-  const BodyModel* model_ = nullptr;
-  std::vector<Camera> cameras_;
-  std::vector<cv::Mat> backgrounds_;
-  int num_links_ = 0;
   std::vector<View> views_;
-  Eigen::MatrixXd camera_weight_;  // L x C: P(c|l)
-  mutable tbb::enumerable_thread_specific<Scratch> scratch_;
 };
 
 }  // namespace

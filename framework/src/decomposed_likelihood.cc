@@ -1,0 +1,76 @@
+#include "mocap/decomposed_likelihood.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+namespace mocap {
+
+DecomposedLikelihood::DecomposedLikelihood(bool decompose, bool visibility_weights)
+    : decompose_(decompose), visibility_weights_(visibility_weights) {}
+
+DecomposedLikelihood::~DecomposedLikelihood() = default;
+
+DecomposedLikelihood::Scratch::~Scratch() = default;
+
+std::unique_ptr<DecomposedLikelihood::Scratch> DecomposedLikelihood::NewScratch() const {
+  return std::make_unique<Scratch>();
+}
+
+void DecomposedLikelihood::PrepareSequence(const SequenceInput& sequence, const BodyModel& model) {
+  model_ = &model;
+  cameras_ = sequence.cameras;
+  backgrounds_ = sequence.backgrounds;
+  num_links_ = static_cast<int>(model.links().size());
+}
+
+void DecomposedLikelihood::PrepareFrame(const FrameInput& frame, const State& prior) {
+  const int nc = static_cast<int>(cameras_.size());
+  BeginFrame(nc);
+  priors_.assign(nc, EdgePrior{});
+  // The edge prior comes from the prior pose X-bar (§3.4), posed once for all cameras.
+  Mesh prior_mesh;
+  if (decompose_) model_->PoseMesh(prior, &prior_mesh);
+  const Mesh* prior_mesh_or_null = decompose_ ? &prior_mesh : nullptr;
+  // Cameras are independent: prepare them in parallel, each writing only its own state, so the
+  // result does not depend on the schedule.
+  tbb::parallel_for(
+      0, nc, [&](int c) { PrepareCamera(c, frame.images[c], prior_mesh_or_null, &priors_[c]); });
+  camera_weight_ = decompose_ ? CameraWeights(priors_, !visibility_weights_)
+                              : Eigen::MatrixXd::Constant(num_links_, nc, 1.0 / nc);
+}
+
+void DecomposedLikelihood::Evaluate(const std::vector<State>& poses, CostBatch* out) const {
+  const int n = static_cast<int>(poses.size());
+  out->total.setZero(n);
+  out->link.setZero(decompose_ ? n : 0, decompose_ ? num_links_ : 0);
+  // Each pose writes only its own row; each thread has its own scratch. A pose's cost is
+  // computed the same way wherever it is in the batch and whichever thread takes it.
+  tbb::parallel_for(tbb::blocked_range<int>(0, n), [&](const tbb::blocked_range<int>& range) {
+    std::unique_ptr<Scratch>& s = scratch_.local();
+    if (!s) s = NewScratch();
+    for (int j = range.begin(); j != range.end(); ++j) EvaluateOne(poses[j], j, s.get(), out);
+  });
+}
+
+void DecomposedLikelihood::EvaluateOne(const State& x, int j, Scratch* s, CostBatch* out) const {
+  model_->PoseMesh(x, &s->mesh);
+  const int nc = static_cast<int>(cameras_.size());
+  s->link_cost.resize(num_links_);
+  double total = 0;
+  for (int c = 0; c < nc; ++c) {
+    total += CameraCost(c, s, decompose_ ? s->link_cost.data() : nullptr);  // psi^c
+    if (!decompose_) continue;
+    // Eq. (7), accumulated camera by camera.
+    for (int l = 0; l < num_links_; ++l) out->link(j, l) += camera_weight_(l, c) * s->link_cost[l];
+  }
+  out->total[j] = total / nc;  // Eq. (3): the mean over cameras
+}
+
+ObservationView DecomposedLikelihood::Observation(int c) const {
+  ObservationView v;
+  ObserveCamera(c, &v);
+  if (decompose_) v.camera_weights = camera_weight_.col(c);
+  return v;
+}
+
+}  // namespace mocap
