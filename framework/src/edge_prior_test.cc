@@ -2,7 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <random>
+
+#include "mocap/observation.h"
 
 namespace mocap {
 namespace {
@@ -71,6 +75,52 @@ TEST(EdgePrior, HiddenLinkLowersItsCameraWeight) {
   EXPECT_NEAR(pc(0, 0), pc(0, 1), 0.1);  // a link both see: about even
   const Eigen::MatrixXd uniform = CameraWeights({seen, hidden}, true);
   EXPECT_DOUBLE_EQ(uniform(2, 1), 0.5);
+}
+
+// ComputeEdgePrior is EdgePriorFromDistances on D_l(o) = min over link l's fragments of d_P,
+// with D_occ (the mean over all pairs) in the column of a link without fragments.
+TEST(EdgePrior, FragmentsAreDistancesThenTheSoftmax) {
+  const auto obs = Observations(5);
+  const auto model = ModelFragments(false);  // link 2 (and 3) without fragments
+  const int L = 4;
+  Eigen::MatrixXd d(obs.size(), L);
+  double all_pairs = 0;
+  for (size_t i = 0; i < obs.size(); ++i) {
+    for (int l = 0; l < L; ++l) d(i, l) = std::numeric_limits<double>::infinity();
+    for (const Fragment& p : model) {
+      const double dp = FragmentDistance(obs[i], p, 9.5);
+      all_pairs += dp;
+      d(i, p.link) = std::min(d(i, p.link), dp);
+    }
+  }
+  d.col(2).setConstant(all_pairs / (double(obs.size()) * model.size()));
+  d.col(3) = d.col(2);
+  const EdgePrior a = ComputeEdgePrior(obs, model, L, 9.5, 15.0);
+  const EdgePrior b = EdgePriorFromDistances(d, 15.0);
+  EXPECT_EQ(a.label_prob, b.label_prob);
+  EXPECT_EQ(a.weights, b.weights);
+  EXPECT_EQ(a.label_mass, b.label_mass);
+}
+
+// Eqs. (9), (4), (5) on a hand-made distance matrix.
+TEST(EdgePrior, FromDistancesIsTheSoftmaxOfMinusDOverT) {
+  Eigen::MatrixXd d(2, 2);
+  d << 0, 10,   // observation 0: at link 0, 10 px from link 1
+      1e6, 0;   // observation 1: at link 1; a huge distance must not underflow to 0/0
+  const EdgePrior p = EdgePriorFromDistances(d, 10.0);
+  const double e = std::exp(-1.0);
+  EXPECT_NEAR(p.label_prob(0, 0), 1 / (1 + e), 1e-15);
+  EXPECT_NEAR(p.label_prob(0, 1), e / (1 + e), 1e-15);
+  EXPECT_EQ(p.label_prob(1, 0), 0.0);
+  EXPECT_EQ(p.label_prob(1, 1), 1.0);
+  EXPECT_NEAR(p.label_mass[1], 1 + e / (1 + e), 1e-15);
+  EXPECT_NEAR(p.weights(1, 0), (e / (1 + e)) / p.label_mass[1], 1e-15);
+  EXPECT_NEAR(p.weights.row(0).sum(), 1.0, 1e-15);
+  // No observations: no mass, no weights.
+  const EdgePrior empty = EdgePriorFromDistances(Eigen::MatrixXd(0, 3), 10.0);
+  EXPECT_EQ(empty.label_mass, Eigen::VectorXd::Zero(3));
+  EXPECT_EQ(empty.weights.rows(), 3);
+  EXPECT_EQ(empty.weights.cols(), 0);
 }
 
 }  // namespace
