@@ -29,6 +29,7 @@ mocap_add_test(integration_tests SOURCES
   search_test.cc
   likelihood_test.cc
   silhouette_test.cc
+  likelihood_conformance_test.cc
   check_test.cc
   end_to_end_test.cc
   LIBS ${CMAKE_DL_LIBS})

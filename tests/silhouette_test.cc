@@ -141,24 +141,6 @@ TEST_F(SilhouetteOnSyntheticFrame, CameraWeightsSumToOneAndFollowVisibility) {
   EXPECT_NEAR(uniform->Observation(0).camera_weights[0], 1.0 / nc, 1e-12);
 }
 
-// The overall cost psi depends on the frame only; the prior X-bar shapes only the per-link costs
-// (through the label prior, Eq. 9).
-TEST_F(SilhouetteOnSyntheticFrame, OverallCostDoesNotDependOnThePrior) {
-  SequenceReader seq(*dir_);
-  const State truth = seq.states()[1];
-  State bad_prior = truth;
-  bad_prior[0] += 150;
-  bad_prior[model_->links()[model_->LinkIndex("left_upper_leg")].dof_offset + 1] += 0.6;
-  auto a = Make(Json::object()), b = Make(Json::object());
-  testing::Prepare(*a, seq, 1, *model_, truth);
-  testing::Prepare(*b, seq, 1, *model_, bad_prior);
-  CostBatch ca, cb;
-  a->Evaluate({truth, bad_prior}, &ca);
-  b->Evaluate({truth, bad_prior}, &cb);
-  EXPECT_EQ(ca.total, cb.total);
-  EXPECT_NE(ca.link, cb.link);
-}
-
 // Without the decomposition: the same overall cost, no per-link costs, no camera weights.
 TEST_F(SilhouetteOnSyntheticFrame, UndecomposedGivesTheSameOverallCost) {
   SequenceReader seq(*dir_);
@@ -176,38 +158,6 @@ TEST_F(SilhouetteOnSyntheticFrame, UndecomposedGivesTheSameOverallCost) {
   EXPECT_EQ(ca.total, cb.total);
   EXPECT_EQ(cb.link.cols(), 0);
   EXPECT_EQ(b->Observation(0).camera_weights.size(), 0);
-}
-
-// Nothing of one frame leaks into the next.
-TEST_F(SilhouetteOnSyntheticFrame, PreparingAnotherFrameFirstChangesNothing) {
-  SequenceReader seq(*dir_);
-  const State truth = seq.states()[1];
-  auto fresh = Make(Json::object()), used = Make(Json::object());
-  State off = seq.states()[0];
-  off[1] += 300;
-  testing::Prepare(*used, seq, 0, *model_, off);
-  CostBatch scratch;
-  used->Evaluate(std::vector<State>(50, off), &scratch);
-  testing::Prepare(*used, seq, 1, *model_, truth);
-  testing::Prepare(*fresh, seq, 1, *model_, truth);
-  CostBatch a, b;
-  fresh->Evaluate({truth, off}, &a);
-  used->Evaluate({truth, off}, &b);
-  EXPECT_EQ(a.total, b.total);
-  EXPECT_EQ(a.link, b.link);
-}
-
-TEST_F(SilhouetteOnSyntheticFrame, ResultDoesNotDependOnBatchComposition) {
-  SequenceReader seq(*dir_);
-  auto lik = Make(Json::object());
-  testing::Prepare(*lik, seq, 0, *model_, seq.states()[0]);
-  std::vector<State> poses(64, seq.states()[0]);
-  for (size_t j = 0; j < poses.size(); ++j) poses[j][0] += static_cast<double>(j);
-  CostBatch all, one;
-  lik->Evaluate(poses, &all);
-  lik->Evaluate({poses[37]}, &one);
-  EXPECT_EQ(all.total[37], one.total[0]);
-  EXPECT_EQ(all.link.row(37), one.link.row(0));
 }
 
 TEST_F(SilhouetteOnSyntheticFrame, BadOptionsNameTheirJsonPointer) {
