@@ -9,7 +9,7 @@ cd "$(dirname "$0")"
 
 PACKAGES=(build-essential cmake git pkg-config libeigen3-dev libopencv-dev libboost-dev
           libboost-program-options-dev libboost-filesystem-dev nlohmann-json3-dev libceres-dev
-          libgtest-dev libbenchmark-dev libtbb-dev libassimp-dev assimp-testmodels)
+          libgtest-dev libbenchmark-dev libtbb-dev libassimp-dev assimp-testmodels clang-format)
 
 install_missing() {
   local missing=()
@@ -37,6 +37,9 @@ build
 case "$mode" in
   quickstart) build/bin/mocap run experiments/quickstart.json ;;
   test)
+    # Formatting is part of the suite: every C++ file as the project's .clang-format has it.
+    git ls-files '*.cc' '*.h' | xargs clang-format --dry-run --Werror ||
+      { echo "setup: run clang-format -i on the files above" >&2; exit 1; }
     ctest --test-dir build --output-on-failure -j2 --timeout 900
     # The SDK: install into a temporary prefix, build examples/ocm_lite against it, run it. Here
     # rather than in ctest: it needs the whole tree built and installs it, which `ctest -R` runs

@@ -1,10 +1,11 @@
 // The OCM likelihood plugin on a real synthetic frame (rendered, background-subtracted).
+#include "mocap/likelihood.h"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
 
 #include "mocap/body_model.h"
-#include "mocap/likelihood.h"
 #include "mocap/sequence.h"
 #include "mocap/skeleton.h"
 #include "mocap/synth.h"
@@ -48,7 +49,8 @@ TEST_F(OcmOnSyntheticFrame, TruePoseCostsLessThanPerturbedPoses) {
     std::vector<State> poses = {truth};
     const auto& links = model_->links();
     // Translations of 40 mm, a global turn, and each joint bent by 0.3 rad (the middle Euler
-    // angle b of 3-DOF joints: twists of a near-symmetric cone about its own axis are unobservable).
+    // angle b of 3-DOF joints: twists of a near-symmetric cone about its own axis are
+    // unobservable).
     for (int d = 0; d < 3; ++d) {
       poses.push_back(truth);
       poses.back()[d] += 40;
@@ -81,7 +83,8 @@ TEST_F(OcmOnSyntheticFrame, MovingOneForearmChangesOnlyItsCost) {
   ASSERT_EQ(costs.link.cols(), static_cast<int>(model_->links().size()));
   const double arm_change = std::fabs(costs.link(1, lla) - costs.link(0, lla));
   EXPECT_GT(arm_change, 0.02);
-  for (const char* name : {"head", "left_upper_leg", "left_lower_leg", "right_upper_leg", "right_lower_leg"}) {
+  for (const char* name :
+       {"head", "left_upper_leg", "left_lower_leg", "right_upper_leg", "right_lower_leg"}) {
     const int l = model_->LinkIndex(name);
     // Not exactly zero: Eq. (6)'s observation->model term uses the whole model set, so a leg's
     // observation fragments that lie near the moved forearm see a (tiny-weighted) change.

@@ -17,7 +17,8 @@ std::vector<Fragment> ModelFragments(bool with_link2 = true) {
   std::vector<Fragment> m;
   for (int link = 0; link < 3; ++link) {
     if (link == 2 && !with_link2) continue;
-    for (int y = 0; y < 100; y += 2) m.push_back({50.f + 100.f * link, float(y), float(M_PI / 2), link});
+    for (int y = 0; y < 100; y += 2)
+      m.push_back({50.f + 100.f * link, float(y), float(M_PI / 2), link});
   }
   return m;
 }
@@ -40,7 +41,8 @@ TEST(EdgePrior, DistributionsSumToOne) {
   for (int i = 0; i < p.label_prob.rows(); ++i) EXPECT_NEAR(p.label_prob.row(i).sum(), 1.0, 1e-12);
   for (int l = 0; l < 4; ++l) EXPECT_NEAR(p.weights.row(l).sum(), 1.0, 1e-12);
   // P(c|l) over c (Eq. 5).
-  const Eigen::MatrixXd pc = CameraWeights({p, ComputeEdgePrior(Observations(2), ModelFragments(false), 4, 9.5, 15.0)}, false);
+  const Eigen::MatrixXd pc = CameraWeights(
+      {p, ComputeEdgePrior(Observations(2), ModelFragments(false), 4, 9.5, 15.0)}, false);
   for (int l = 0; l < 4; ++l) EXPECT_NEAR(pc.row(l).sum(), 1.0, 1e-12);
 }
 
@@ -69,7 +71,8 @@ TEST(EdgePrior, HiddenLinkLowersItsCameraWeight) {
   // of it observed): its observations get the occluded-part distance for link 2, so P(c=1|l=2)
   // drops.
   const EdgePrior seen = ComputeEdgePrior(Observations(4), ModelFragments(true), 3, 9.5, 15.0);
-  const EdgePrior hidden = ComputeEdgePrior(Observations(4, false), ModelFragments(false), 3, 9.5, 15.0);
+  const EdgePrior hidden =
+      ComputeEdgePrior(Observations(4, false), ModelFragments(false), 3, 9.5, 15.0);
   const Eigen::MatrixXd pc = CameraWeights({seen, hidden}, false);
   EXPECT_LT(pc(2, 1), 0.2 * pc(2, 0));
   EXPECT_NEAR(pc(0, 0), pc(0, 1), 0.1);  // a link both see: about even
@@ -105,8 +108,8 @@ TEST(EdgePrior, FragmentsAreDistancesThenTheSoftmax) {
 // Eqs. (9), (4), (5) on a hand-made distance matrix.
 TEST(EdgePrior, FromDistancesIsTheSoftmaxOfMinusDOverT) {
   Eigen::MatrixXd d(2, 2);
-  d << 0, 10,   // observation 0: at link 0, 10 px from link 1
-      1e6, 0;   // observation 1: at link 1; a huge distance must not underflow to 0/0
+  d << 0, 10,  // observation 0: at link 0, 10 px from link 1
+      1e6, 0;  // observation 1: at link 1; a huge distance must not underflow to 0/0
   const EdgePrior p = EdgePriorFromDistances(d, 10.0);
   const double e = std::exp(-1.0);
   EXPECT_NEAR(p.label_prob(0, 0), 1 / (1 + e), 1e-15);

@@ -30,10 +30,10 @@ struct OcmOptions {
   EdgeOptions edges;
   DistanceTransformOptions dt;
   ContourOptions contour;
-  double sigma = 10.0;        // px, Geman-McClure scale (METHOD.md: not in the paper, [I])
+  double sigma = 10.0;        // px, Geman-McClure scale (docs/method.md: not in the paper, [I])
   double temperature = 15.0;  // T of the edge prior, Eq. (9) [P]
   bool visibility_weights = true;  // P(c|l) from Eq. (5); false: uniform (the literature's mean)
-  bool decompose = true;      // compute the per-link costs phi_l
+  bool decompose = true;           // compute the per-link costs phi_l
 
   // d_P's orientation weight in px/rad, consistent with the DT's lambda_step per channel.
   double Lambda() const { return dt.lambda_step * dt.orientations / M_PI; }
@@ -54,7 +54,8 @@ OcmOptions ReadOptions(const ConfigNode& node) {
   o.contour.occlusion_test = r.Bool("occlusion_test", o.contour.occlusion_test);
   o.sigma = r.Double("sigma_px", o.sigma, 0.1, 1000);
   o.temperature = r.Double("temperature", o.temperature, 1e-6, 1e9);
-  o.visibility_weights = r.Choice("camera_weights", "visibility", {"visibility", "uniform"}) == "visibility";
+  o.visibility_weights =
+      r.Choice("camera_weights", "visibility", {"visibility", "uniform"}) == "visibility";
   o.decompose = r.Bool("decompose", o.decompose);
   r.Finish();
   if (o.edges.canny_low > o.edges.canny_high) {
@@ -64,12 +65,12 @@ OcmOptions ReadOptions(const ConfigNode& node) {
 }
 
 // Model fragments bucketed into square cells of `cell` px for the nearest-neighbour search of
-// the observation->model term (METHOD.md §3: 3x3 neighbourhood, tau if nothing is found).
+// the observation->model term (docs/method.md §3: 3x3 neighbourhood, tau if nothing is found).
 struct FragmentGrid {
   float cell = 30.f;
   int cols = 0, rows = 0;
-  std::vector<int> start;         // cols*rows+1 prefix offsets
-  std::vector<Fragment> sorted;   // fragments ordered by cell
+  std::vector<int> start;        // cols*rows+1 prefix offsets
+  std::vector<Fragment> sorted;  // fragments ordered by cell
   std::vector<int> cell_of;
 
   void Build(const std::vector<Fragment>& frags, int width, int height, float cell_px) {
@@ -148,8 +149,8 @@ class OcmLikelihood final : public DecomposedLikelihood {
     if (prior_mesh) {  // Eq. (9) on Pi^c(X-bar)
       const std::vector<Fragment> pi =
           SynthesizeContourFragments(*prior_mesh, camera, options_.contour);
-      *prior = ComputeEdgePrior(v.fragments, pi, num_links(), options_.Lambda(),
-                                options_.temperature);
+      *prior =
+          ComputeEdgePrior(v.fragments, pi, num_links(), options_.Lambda(), options_.temperature);
     }
   }
 
@@ -218,13 +219,14 @@ class OcmLikelihood final : public DecomposedLikelihood {
 }  // namespace
 }  // namespace mocap
 
-MOCAP_DEFINE_PLUGIN("likelihood", Likelihood, mocap::OcmLikelihood, "ocm",
-                    "Oriented chamfer matching (Eq. 3) with per-link decomposition (Eqs. 4-10)",
-                    "edges (\"SA\"): \"S\" silhouette edges only, \"SA\" silhouette + appearance\n"
-                    "sigma_px (10): Geman-McClure scale\n"
-                    "temperature (15): T of the edge prior, Eq. (9)\n"
-                    "camera_weights (\"visibility\"): P(c|l) by Eq. (5), or \"uniform\"\n"
-                    "decompose (true): compute per-link costs phi_l (Eqs. 6-7)\n"
-                    "orientations (60), lambda_step (0.5), truncation_px (30): directional DT\n"
-                    "foreground_threshold (30), canny_low (40), canny_high (100), max_fragments (1000)\n"
-                    "model_spacing_px (2), occlusion_test (true): model fragment synthesis")
+MOCAP_DEFINE_PLUGIN(
+    "likelihood", Likelihood, mocap::OcmLikelihood, "ocm",
+    "Oriented chamfer matching (Eq. 3) with per-link decomposition (Eqs. 4-10)",
+    "edges (\"SA\"): \"S\" silhouette edges only, \"SA\" silhouette + appearance\n"
+    "sigma_px (10): Geman-McClure scale\n"
+    "temperature (15): T of the edge prior, Eq. (9)\n"
+    "camera_weights (\"visibility\"): P(c|l) by Eq. (5), or \"uniform\"\n"
+    "decompose (true): compute per-link costs phi_l (Eqs. 6-7)\n"
+    "orientations (60), lambda_step (0.5), truncation_px (30): directional DT\n"
+    "foreground_threshold (30), canny_low (40), canny_high (100), max_fragments (1000)\n"
+    "model_spacing_px (2), occlusion_test (true): model fragment synthesis")
