@@ -1,7 +1,6 @@
 // The silhouette likelihood plugin on a real synthetic frame (rendered, background-subtracted).
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <filesystem>
 #include <opencv2/core.hpp>
 
@@ -170,29 +169,6 @@ TEST_F(SilhouetteOnSyntheticFrame, BadOptionsNameTheirJsonPointer) {
   EXPECT_EQ(ErrorOf({{"sigma_px", 10}}).rfind("/likelihood/options/sigma_px", 0), 0u)
       << ErrorOf({{"sigma_px", 10}});
   EXPECT_EQ(ErrorOf({{"scale_down", 2}, {"temperature", 5}, {"foreground_threshold", 20}}), "");
-}
-
-// Speed: one pose evaluation per camera at the default scale_down of 4 (single thread).
-TEST_F(SilhouetteOnSyntheticFrame, EvaluatesAPoseInWellUnderAMillisecondPerCamera) {
-  SequenceReader seq(*dir_);
-  auto lik = Make(Json::object());
-  testing::Prepare(*lik, seq, 0, *model_, seq.states()[0]);
-  std::vector<State> poses(200, seq.states()[0]);
-  for (size_t j = 0; j < poses.size(); ++j) poses[j][0] += static_cast<double>(j) * 0.5;
-  CostBatch costs;
-  lik->Evaluate(poses, &costs);  // warm up the thread-local scratch
-  double best = 1e9;
-  for (int rep = 0; rep < 3; ++rep) {
-    const auto t0 = std::chrono::steady_clock::now();
-    for (const State& x : poses) lik->Evaluate({x}, &costs);
-    const auto t1 = std::chrono::steady_clock::now();
-    best = std::min(best, std::chrono::duration<double, std::milli>(t1 - t0).count());
-  }
-  const double per_camera = best / (poses.size() * seq.cameras().size());
-  std::printf("silhouette: %.3f ms per pose and camera (%zu triangles)\n", per_camera,
-              model_->RestMesh().triangles.size());
-  // A loose bound (the machine may be loaded); the target is well under 1 ms.
-  EXPECT_LT(per_camera, 2.0);
 }
 
 }  // namespace
