@@ -6,6 +6,7 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
+#include <regex>
 #include <string>
 #include <vector>
 
@@ -205,6 +206,53 @@ TEST_P(LikelihoodConformance, PreparingAnotherFrameFirstChangesNothing) {
   used->Evaluate({truth(), off}, &b);
   EXPECT_EQ(a.total, b.total);
   EXPECT_EQ(a.link, b.link);
+}
+
+// The help's "key (default)" pairs are the defaults: each key set to the value the help names
+// gives the same costs, overall and per link, as not setting it.
+TEST_P(LikelihoodConformance, HelpMatchesTheDefaults) {
+  const PluginRecord* record = registry_->Find("likelihood", GetParam());
+  ASSERT_NE(record, nullptr);
+  const std::vector<State> poses = Poses(6);
+  CostBatch expected;
+  Prepared(prediction())->Evaluate(poses, &expected);
+  const std::regex pair(R"(([a-z_0-9]+) \(([^)]+)\))");
+  int checked = 0;
+  for (std::sregex_iterator it(record->options_help.begin(), record->options_help.end(), pair), end;
+       it != end; ++it) {
+    const std::string key = (*it)[1], text = (*it)[2];
+    Json value = Json::parse(text, nullptr, false);
+    if (value.is_discarded()) value = text;  // a bare word: a choice
+    const Json options = {{key, value}};
+    auto lik =
+        registry_->CreateLikelihood(GetParam(), ConfigNode(options, "/likelihood/options"), "/t");
+    testing::Prepare(*lik, *seq_, 1, *model_, prediction());
+    CostBatch costs;
+    lik->Evaluate(poses, &costs);
+    EXPECT_EQ(costs.total, expected.total) << key << " = " << text << " is not the default";
+    EXPECT_EQ(costs.link, expected.link) << key << " = " << text << " is not the default";
+    ++checked;
+  }
+  EXPECT_GE(checked, 4) << "too few \"key (default)\" pairs in the help of " << GetParam();
+}
+
+// Options of the decomposition are refused without it, naming the key.
+TEST_P(LikelihoodConformance, RefusesDecompositionOptionsWithoutDecomposing) {
+  for (const Json& extra : {Json{{"temperature", 5}}, Json{{"camera_weights", "uniform"}}}) {
+    Json options = {{"decompose", false}};
+    options.update(extra);
+    std::string error;
+    try {
+      registry_->CreateLikelihood(GetParam(), ConfigNode(options, "/likelihood/options"), "/t");
+    } catch (const ConfigError& e) {
+      error = e.what();
+    }
+    EXPECT_EQ(error, "/likelihood/options/" + extra.begin().key() +
+                         ": applies only to the decomposition (decompose: true)");
+    options["decompose"] = true;
+    EXPECT_NO_THROW(
+        registry_->CreateLikelihood(GetParam(), ConfigNode(options, "/likelihood/options"), "/t"));
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(AllLikelihoods, LikelihoodConformance,

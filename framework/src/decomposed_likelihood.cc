@@ -73,4 +73,14 @@ ObservationView DecomposedLikelihood::Observation(int c) const {
   return v;
 }
 
+void RefuseDecompositionOptionsWhenNotDecomposing(const ConfigReader& reader, bool decompose) {
+  if (decompose) return;
+  for (const char* key : {"temperature", "camera_weights"}) {
+    if (reader.Has(key)) {
+      throw ConfigError(reader.node().ChildPointer(key),
+                        "applies only to the decomposition (decompose: true)");
+    }
+  }
+}
+
 }  // namespace mocap

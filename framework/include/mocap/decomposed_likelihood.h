@@ -16,6 +16,7 @@
 #include <memory>
 #include <vector>
 
+#include "mocap/config.h"
 #include "mocap/edge_prior.h"
 #include "mocap/likelihood.h"
 #include "mocap/types.h"
@@ -82,5 +83,10 @@ class DecomposedLikelihood : public Likelihood {
   Eigen::MatrixXd camera_weight_;  // L x C: P(c|l)
   mutable tbb::enumerable_thread_specific<std::unique_ptr<Scratch>> scratch_;
 };
+
+// The options that only the decomposition uses ("temperature" of the edge prior, Eq. 9, and
+// "camera_weights", Eq. 5) are errors with decompose: false, not silent no-ops. Call before
+// ConfigReader::Finish.
+void RefuseDecompositionOptionsWhenNotDecomposing(const ConfigReader& reader, bool decompose);
 
 }  // namespace mocap

@@ -57,6 +57,7 @@ OcmOptions ReadOptions(const ConfigNode& node) {
   o.visibility_weights =
       r.Choice("camera_weights", "visibility", {"visibility", "uniform"}) == "visibility";
   o.decompose = r.Bool("decompose", o.decompose);
+  RefuseDecompositionOptionsWhenNotDecomposing(r, o.decompose);
   r.Finish();
   if (o.edges.canny_low > o.edges.canny_high) {
     throw ConfigError(node.ChildPointer("canny_low"), "must be <= canny_high");
@@ -226,7 +227,7 @@ MOCAP_DEFINE_PLUGIN(
     "sigma_px (10): Geman-McClure scale\n"
     "temperature (15): T of the edge prior, Eq. (9)\n"
     "camera_weights (\"visibility\"): P(c|l) by Eq. (5), or \"uniform\"\n"
-    "decompose (true): compute per-link costs phi_l (Eqs. 6-7)\n"
+    "decompose (true): compute per-link costs phi_l, Eqs. 6-7\n"
     "orientations (60), lambda_step (0.5), truncation_px (30): directional DT\n"
     "foreground_threshold (30), canny_low (40), canny_high (100), max_fragments (1000)\n"
     "model_spacing_px (2), occlusion_test (true): model fragment synthesis")

@@ -83,6 +83,7 @@ SilhouetteOptions ReadOptions(const ConfigNode& node) {
   o.visibility_weights =
       r.Choice("camera_weights", "visibility", {"visibility", "uniform"}) == "visibility";
   o.decompose = r.Bool("decompose", o.decompose);
+  RefuseDecompositionOptionsWhenNotDecomposing(r, o.decompose);
   r.Finish();
   return o;
 }
@@ -322,5 +323,5 @@ MOCAP_DEFINE_PLUGIN("likelihood", Likelihood, mocap::SilhouetteLikelihood, "silh
                     "scale_down (4): resolution divisor of the foreground and the rendered mask\n"
                     "temperature (8): T of the label prior, Eq. (9), full-resolution px\n"
                     "camera_weights (\"visibility\"): P(c|l) by Eq. (5), or \"uniform\"\n"
-                    "decompose (true): compute per-link costs phi_l (Eqs. 6-7)\n"
+                    "decompose (true): compute per-link costs phi_l, Eqs. 6-7\n"
                     "foreground_threshold (30): background subtraction threshold")
