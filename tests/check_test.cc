@@ -106,6 +106,15 @@ std::vector<Case> Cases() {
       {"no_sequence_and_nothing_to_synthesize",
        [](const std::string&) { return Manifest(testing::FreshDir("check_empty") + "/nothing"); },
        "/dataset/path: "},
+      {"dataset_path_is_a_users_file",
+       [](const std::string&) {
+         const std::string file = testing::FreshDir("check_users_file") + "/notes.txt";
+         WriteFileAtomic(file, "mine");
+         Json m = Manifest(file);
+         m["dataset"]["synthesize"] = {{"frames", 2}};
+         return m;
+       },
+       "/dataset/path: "},
       {"first_frame_beyond_the_sequence",
        [](const std::string& w) {
          Json m = Manifest(w);
@@ -151,6 +160,9 @@ TEST(Check, RefusesWhatRunRefuses) {
     EXPECT_NE(run.output.find(Expected(c.error, walk)), std::string::npos)
         << c.name << " (run): " << run.output;
   }
+  // The user's file that /dataset/path named is still there, unchanged.
+  EXPECT_EQ(ReadFile(std::string(MOCAP_BINARY_DIR) + "/test_output/check_users_file/notes.txt"),
+            "mine");
 }
 
 TEST(Check, AcceptsAGoodManifestAndRunAgrees) {

@@ -29,6 +29,10 @@ bool MadeByRequest(const std::string& dir, const Json& request) {
 
 // A folder that holds something other than a sequence is not ours to replace.
 void RefuseForeignFolder(const std::string& path) {
+  if (fs::exists(path) && !fs::is_directory(path)) {
+    throw ConfigError("/dataset/path",
+                      path + " is a file, not a sequence folder; choose another path");
+  }
   if (fs::is_directory(path) && !fs::is_empty(path) && !fs::exists(path + "/sequence.json") &&
       !fs::exists(path + "/synth_request.json")) {
     throw ConfigError("/dataset/path",
@@ -64,11 +68,7 @@ void CheckStateSize(int states, int model_state_size, const std::string& where) 
 
 void CheckSequence(const Json& manifest, const SequenceReader& seq, int model_state_size) {
   const FrameRange range = ResolveFrames(manifest, seq, -1);
-  if (!seq.has_ground_truth() || seq.states().empty()) {
-    throw std::runtime_error(seq.dir() +
-                             ": ground truth (endpoints.csv and states.csv) is needed to "
-                             "initialise the first frame and to evaluate");
-  }
+  RequireGroundTruth(seq);
   CheckStateSize(static_cast<int>(seq.states()[range.first].size()), model_state_size,
                  seq.dir() + "/ground_truth/states.csv");
 }
@@ -85,6 +85,14 @@ Json SubjectModelOptions(const Json& options, const SequenceReader& seq) {
     }
   }
   return out;
+}
+
+void RequireGroundTruth(const SequenceReader& seq) {
+  if (!seq.has_ground_truth() || seq.states().empty()) {
+    throw std::runtime_error(seq.dir() +
+                             ": ground truth (endpoints.csv and states.csv) is needed to "
+                             "initialise the first frame and to evaluate");
+  }
 }
 
 FrameRange ResolveFrames(const Json& manifest, const SequenceReader& seq, int max_frames) {
