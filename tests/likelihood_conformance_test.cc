@@ -255,6 +255,25 @@ TEST_P(LikelihoodConformance, RefusesDecompositionOptionsWithoutDecomposing) {
   }
 }
 
+// Without the decomposition: the same overall cost, no per-link costs, no camera weights.
+TEST_P(LikelihoodConformance, UndecomposedGivesTheSameOverallCost) {
+  State off = truth();
+  off[1] += 60;
+  const Json undecomposed = {{"decompose", false}};
+  auto a = Prepared(prediction());
+  auto b = registry_->CreateLikelihood(GetParam(), ConfigNode(undecomposed, "/likelihood/options"),
+                                       "/t");
+  testing::Prepare(*b, *seq_, 1, *model_, prediction());
+  EXPECT_TRUE(a->decomposable());
+  EXPECT_FALSE(b->decomposable());
+  CostBatch ca, cb;
+  a->Evaluate({truth(), off}, &ca);
+  b->Evaluate({truth(), off}, &cb);
+  EXPECT_EQ(ca.total, cb.total);
+  EXPECT_EQ(cb.link.cols(), 0);
+  EXPECT_EQ(b->Observation(0).camera_weights.size(), 0);
+}
+
 INSTANTIATE_TEST_SUITE_P(AllLikelihoods, LikelihoodConformance,
                          ::testing::ValuesIn(LikelihoodPlugins()),
                          [](const ::testing::TestParamInfo<std::string>& info) {

@@ -140,25 +140,6 @@ TEST_F(SilhouetteOnSyntheticFrame, CameraWeightsSumToOneAndFollowVisibility) {
   EXPECT_NEAR(uniform->Observation(0).camera_weights[0], 1.0 / nc, 1e-12);
 }
 
-// Without the decomposition: the same overall cost, no per-link costs, no camera weights.
-TEST_F(SilhouetteOnSyntheticFrame, UndecomposedGivesTheSameOverallCost) {
-  SequenceReader seq(*dir_);
-  const State truth = seq.states()[1];
-  State off = truth;
-  off[1] += 60;
-  auto a = Make(Json::object()), b = Make({{"decompose", false}});
-  testing::Prepare(*a, seq, 1, *model_, seq.states()[0]);
-  testing::Prepare(*b, seq, 1, *model_, seq.states()[0]);
-  EXPECT_TRUE(a->decomposable());
-  EXPECT_FALSE(b->decomposable());
-  CostBatch ca, cb;
-  a->Evaluate({truth, off}, &ca);
-  b->Evaluate({truth, off}, &cb);
-  EXPECT_EQ(ca.total, cb.total);
-  EXPECT_EQ(cb.link.cols(), 0);
-  EXPECT_EQ(b->Observation(0).camera_weights.size(), 0);
-}
-
 TEST_F(SilhouetteOnSyntheticFrame, BadOptionsNameTheirJsonPointer) {
   EXPECT_EQ(ErrorOf({{"scale_down", 0}}).rfind("/likelihood/options/scale_down", 0), 0u)
       << ErrorOf({{"scale_down", 0}});

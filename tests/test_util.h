@@ -55,12 +55,10 @@ inline void Prepare(Likelihood& likelihood, const SequenceReader& seq, int f,
                     const BodyModel& model, const State& prior) {
   SequenceInput sequence;
   sequence.cameras = seq.cameras();
+  sequence.backgrounds = seq.Backgrounds();
   FrameInput frame;
   frame.frame = f;
-  for (size_t c = 0; c < seq.cameras().size(); ++c) {
-    sequence.backgrounds.push_back(seq.Background(static_cast<int>(c)));
-    frame.images.push_back(seq.Image(f, static_cast<int>(c)));
-  }
+  frame.images = seq.Images(f);
   likelihood.PrepareSequence(sequence, model);
   likelihood.PrepareFrame(frame, prior);
 }

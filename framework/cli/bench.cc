@@ -83,22 +83,15 @@ int Bench(const std::vector<std::string>& args) {
     Tracker tracker(*registry, m, SubjectModelOptions(OptionsOf(m["model"]), seq), run.seed);
     const BodyModel& model = tracker.model();
     const FrameRange range = ResolveFrames(m, seq, frames);
-    if (!seq.has_ground_truth())
-      throw std::runtime_error(seq_dir + ": bench starts from the ground truth; there is none");
+    RequireGroundTruth(seq);  // bench starts from the true pose of the first frame
     const int nc = static_cast<int>(seq.cameras().size());
-    std::vector<cv::Mat> backgrounds, images;
-    for (int c = 0; c < nc; ++c) backgrounds.push_back(seq.Background(c));
-    tracker.StartSequence(seq.cameras(), backgrounds);
+    tracker.StartSequence(seq.cameras(), seq.Backgrounds());
     const State truth = seq.states()[range.first];
     tracker.Start(truth, seq_dir + "/ground_truth/states.csv");
-    auto load = [&](int f) {
-      images.clear();
-      for (int c = 0; c < nc; ++c) images.push_back(seq.Image(f, c));
-    };
     // Frame preparation, then pose evaluation on that frame: batches around the prediction.
-    load(range.first);
+    const std::vector<cv::Mat> first_images = seq.Images(range.first);
     auto t0 = std::chrono::steady_clock::now();
-    const State predicted = tracker.PrepareFrame(range.first, images);
+    const State predicted = tracker.PrepareFrame(range.first, first_images);
     const double prepare = Seconds(t0);
     std::mt19937_64 rng(1);
     std::normal_distribution<double> g(0.0, 0.05);
@@ -125,12 +118,12 @@ int Bench(const std::vector<std::string>& args) {
     const int nf = range.count;
     const EndpointRegistration reg(model, truth, seq.endpoints()[range.first]);
     for (int f = range.first; f < range.first + nf; ++f) {
-      t0 = std::chrono::steady_clock::now();
       State x;
       if (f == range.first) {
+        t0 = std::chrono::steady_clock::now();
         x = tracker.Search().estimate;
       } else {
-        load(f);
+        const std::vector<cv::Mat> images = seq.Images(f);  // reading is not timed
         t0 = std::chrono::steady_clock::now();
         x = tracker.Track(f, images).estimate;
       }

@@ -58,13 +58,10 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   const BodyModel& model = tracker.model();
   const FrameRange range = ResolveFrames(m, seq, options.max_frames);
   const int first = range.first, count = range.count;
-  if (!seq.has_ground_truth() || seq.states().empty()) {
-    throw std::runtime_error(seq_dir +
-                             "/ground_truth: endpoints.csv and states.csv are needed to "
-                             "initialise the first frame and to evaluate");
-  }
+  RequireGroundTruth(seq);
   const State& init = seq.states()[first];
-  tracker.CheckState(init, seq_dir + "/ground_truth/states.csv");
+  tracker.StartSequence(seq.cameras(), seq.Backgrounds());
+  tracker.Start(init, seq_dir + "/ground_truth/states.csv");
   const EndpointRegistration registration(model, init, seq.endpoints()[first]);
   const int overlays = m.value("output", Json::object()).value("overlays", 3);
 
@@ -91,19 +88,8 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   for (int k = 0; k < overlays && count > 0; ++k) {
     overlay_frames.push_back(first + (overlays == 1 ? 0 : k * (count - 1) / (overlays - 1)));
   }
-  {
-    std::vector<cv::Mat> backgrounds;
-    for (size_t c = 0; c < seq.cameras().size(); ++c)
-      backgrounds.push_back(seq.Background(static_cast<int>(c)));
-    tracker.StartSequence(seq.cameras(), backgrounds);
-    tracker.Start(init, seq_dir + "/ground_truth/states.csv");
-  }
-  std::vector<cv::Mat> images;
   for (int f = first; f < first + count; ++f) {
-    images.clear();
-    for (size_t c = 0; c < seq.cameras().size(); ++c)
-      images.push_back(seq.Image(f, static_cast<int>(c)));
-    const FrameEstimate result = tracker.Track(f, images);
+    const FrameEstimate result = tracker.Track(f, seq.Images(f));
     const State& x = result.estimate;
     const Endpoints est = registration.Apply(x);
     const double err = AbsoluteError(est, seq.endpoints()[f]);

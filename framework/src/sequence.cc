@@ -392,6 +392,19 @@ cv::Mat SequenceReader::Background(int camera) const {
                    "background, camera " + name);
 }
 
+std::vector<cv::Mat> SequenceReader::Images(int frame) const {
+  std::vector<cv::Mat> images;
+  for (size_t c = 0; c < cameras_.size(); ++c) images.push_back(Image(frame, static_cast<int>(c)));
+  return images;
+}
+
+std::vector<cv::Mat> SequenceReader::Backgrounds() const {
+  std::vector<cv::Mat> backgrounds;
+  for (size_t c = 0; c < cameras_.size(); ++c)
+    backgrounds.push_back(Background(static_cast<int>(c)));
+  return backgrounds;
+}
+
 // ---- SequenceWriter -------------------------------------------------------------------------
 
 SequenceWriter::SequenceWriter(const std::string& dir, SequenceHeader header,

@@ -76,15 +76,11 @@ void Tracker::StartSequence(const std::vector<Camera>& cameras,
   started_ = false;
 }
 
-void Tracker::CheckState(const State& x, const std::string& what) const {
-  if (x.size() != model_->StateSize()) {
-    throw std::runtime_error(what + ": state size " + std::to_string(x.size()) +
+void Tracker::Start(const State& initial, const std::string& what) {
+  if (initial.size() != model_->StateSize()) {
+    throw std::runtime_error(what + ": state size " + std::to_string(initial.size()) +
                              " does not match the model's " + std::to_string(model_->StateSize()));
   }
-}
-
-void Tracker::Start(const State& initial, const std::string& what) {
-  CheckState(initial, what);
   prediction_->Reset(initial);
   started_ = true;
 }

@@ -31,6 +31,10 @@ struct FrameRange {
 };
 FrameRange ResolveFrames(const Json& manifest, const SequenceReader& sequence, int max_frames);
 
+// Throws std::runtime_error naming the sequence when it has no ground truth (endpoints.csv and
+// states.csv), which starts the first frame and scores every frame.
+void RequireGroundTruth(const SequenceReader& sequence);
+
 // The body model's options for a sequence: the manifest's, plus the subject's measurements that a
 // motion-capture sequence carries (extra.subject_dimensions) for keys the manifest does not set.
 Json SubjectModelOptions(const Json& options, const SequenceReader& sequence);

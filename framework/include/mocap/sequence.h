@@ -42,6 +42,9 @@ class SequenceReader {
   // 8-bit BGR images; throw std::runtime_error naming the file and frame if unreadable.
   cv::Mat Image(int frame, int camera) const;
   cv::Mat Background(int camera) const;
+  // Every camera, in camera order: the images of one frame, the backgrounds.
+  std::vector<cv::Mat> Images(int frame) const;
+  std::vector<cv::Mat> Backgrounds() const;
   // Ground truth, frame_count entries (empty vectors when the files are absent).
   const std::vector<Endpoints>& endpoints() const { return endpoints_; }
   const std::vector<State>& states() const { return states_; }

@@ -53,8 +53,6 @@ class Tracker {
 
   // What is constant over a sequence. Cameras and backgrounds are copied.
   void StartSequence(const std::vector<Camera>& cameras, const std::vector<cv::Mat>& backgrounds);
-  // Throws std::runtime_error naming `what` when `x` is not of the model's state size.
-  void CheckState(const State& x, const std::string& what) const;
   // The pose the first frame is predicted from (e.g. the ground truth of the first frame).
   // Throws std::runtime_error when its size is not the model's state size; `what` names it.
   void Start(const State& initial, const std::string& what = "the initial state");
