@@ -43,6 +43,7 @@ set(MOCAP_TOOLS_SOURCES
   src/overlay.cc
   src/prediction.cc
   src/provenance.cc
+  src/results_folder.cc
   src/sequence.cc
   src/synth.cc
   src/synth_body.cc

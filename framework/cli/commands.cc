@@ -10,6 +10,7 @@
 
 #include "mocap/experiment.h"
 #include "mocap/io.h"
+#include "mocap/results_folder.h"
 #include "mocap/skeleton.h"
 #include "mocap/synth.h"
 
@@ -65,14 +66,16 @@ int Run(const std::vector<std::string>& args) {
   std::string manifest_path, out;
   std::vector<std::string> sets;
   int max_frames = -1;
-  bool quiet = false;
+  bool quiet = false, wait = false;
   po::options_description desc("options");
   desc.add_options()("manifest", po::value(&manifest_path)->required(),
                      "experiment manifest (JSON)")(
       "out", po::value(&out), "output folder (default: the manifest's /output/dir)")(
       "set", po::value(&sets)->composing(), "edit the manifest: /json/pointer=value (repeatable)")(
       "max-frames", po::value(&max_frames)->default_value(-1), "track at most N frames per run")(
-      "quiet,q", po::bool_switch(&quiet), "no progress lines");
+      "quiet,q", po::bool_switch(&quiet), "no progress lines")(
+      "wait", po::bool_switch(&wait),
+      "when another mocap run writes into the output folder, wait for it (default: refuse)");
   common.Add(&desc);
   po::positional_options_description pos;
   pos.add("manifest", 1);
@@ -90,6 +93,7 @@ int Run(const std::vector<std::string>& args) {
   options.out_dir = out;
   options.quiet = quiet;
   options.max_frames = max_frames;
+  options.wait = wait;
   const Json summary = RunExperiment(manifest, *registry, options);
   const std::string dir = OutputDir(manifest, options);
   // A short table of what was run.
@@ -136,6 +140,7 @@ int Check(const std::vector<std::string>& args) {
       const Json m = LoadManifest(path, sets);
       const auto runs = ExpandRuns(m);
       ValidateRuns(runs, *registry);
+      CheckResultsFolder(OutputDir(m, ExperimentOptions{}));
       std::cout << path << ": ok (" << runs.size() << " run" << (runs.size() == 1 ? "" : "s")
                 << ")\n";
     } catch (const std::exception& e) {

@@ -27,17 +27,25 @@ bool MadeByRequest(const std::string& dir, const Json& request) {
   }
 }
 
-// A folder that holds something other than a sequence is not ours to replace.
+// A dataset folder is replaced only when its own synthesis record says we made it: a folder
+// holding anything else (a user's files, a recorded sequence) is refused, never deleted.
 void RefuseForeignFolder(const std::string& path) {
   if (fs::exists(path) && !fs::is_directory(path)) {
     throw ConfigError("/dataset/path",
                       path + " is a file, not a sequence folder; choose another path");
   }
-  if (fs::is_directory(path) && !fs::is_empty(path) && !fs::exists(path + "/sequence.json") &&
-      !fs::exists(path + "/synth_request.json")) {
+  if (!fs::is_directory(path) || fs::is_empty(path) || fs::exists(path + "/synth_request.json"))
+    return;
+  if (fs::exists(path + "/sequence.json")) {
     throw ConfigError("/dataset/path",
-                      path + " exists and holds no sequence; remove it or choose another path");
+                      path +
+                          " holds a sequence that no mocap synthesis made (no "
+                          "synth_request.json); it is never replaced: remove "
+                          "/dataset/synthesize to track it, or choose another path");
   }
+  throw ConfigError("/dataset/path", path +
+                                         " exists and holds no sequence; nothing in it is "
+                                         "touched: choose another path");
 }
 
 // Reads /dataset/synthesize into `so` and creates the body model that generates the motion.

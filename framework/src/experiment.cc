@@ -5,9 +5,11 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <mutex>
 #include <sstream>
 
@@ -16,6 +18,7 @@
 #include "mocap/metric.h"
 #include "mocap/overlay.h"
 #include "mocap/provenance.h"
+#include "mocap/results_folder.h"
 #include "mocap/sequence.h"
 #include "mocap/tracker.h"
 
@@ -50,13 +53,11 @@ Json StateToJson(const State& x) {
 }
 
 Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::string& out_dir,
-            const ExperimentOptions& options) {
+            const std::string& seq_dir, const FrameRange& range, const ExperimentOptions& options) {
   const Json& m = run.manifest;
-  const std::string seq_dir = EnsureDataset(m, registry, options.quiet);
   SequenceReader seq(seq_dir);
   Tracker tracker(registry, m, SubjectModelOptions(OptionsOf(m["model"]), seq), run.seed);
   const BodyModel& model = tracker.model();
-  const FrameRange range = ResolveFrames(m, seq, options.max_frames);
   const int first = range.first, count = range.count;
   RequireGroundTruth(seq);
   const State& init = seq.states()[first];
@@ -65,9 +66,10 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   const EndpointRegistration registration(model, init, seq.endpoints()[first]);
   const int overlays = m.value("output", Json::object()).value("overlays", 3);
 
-  // Everything goes to a hidden folder first and is renamed into place when the run is complete.
+  // Everything goes to a private folder first and is renamed into place when the run is
+  // complete; the results folder is locked (ResultsFolderLock), so no other writer shares it.
   const std::string final_dir = out_dir + "/" + run.name;
-  const std::string run_dir = out_dir + "/." + run.name + ".partial";
+  const std::string run_dir = PrivateFolderFor(final_dir);
   fs::remove_all(run_dir);
   fs::create_directories(run_dir);
   struct Cleanup {
@@ -152,6 +154,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
                   {"search", tracker.stage_types()},
                   {"samples_per_frame", tracker.samples_per_frame()},
                   {"seed", run.seed},
+                  {"first_frame", first},
                   {"frames", count},
                   {"error_mm", {{"mean", abs.mean}, {"std", abs.std}, {"max", abs.max}}},
                   {"relative_error_mm", {{"mean", rel.mean}, {"std", rel.std}}},
@@ -159,12 +162,70 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
                   {"likelihood_evaluations", evaluations},
                   {"mean_layer_cost", layer_sum},
                   {"manifest", m}};
-  // run.json last: its presence marks the run complete (a resumed grid skips it).
+  // run.json last: with a whole frames.jsonl beside it, it marks the run complete (a resumed
+  // grid skips it, see InspectPrevious).
   WriteFileAtomic(run_dir + "/run.json", summary.dump(2));
-  fs::remove_all(final_dir);
+  fs::remove_all(final_dir);  // an earlier result of this run that this one supersedes
   fs::rename(run_dir, final_dir);
   cleanup.dir.clear();
   return summary;
+}
+
+// What an earlier `mocap run` left in OUT/<run>, against what this one asks for.
+struct PreviousRun {
+  enum State { kNone, kComplete, kRedo, kLonger } state = kNone;
+  Json summary;     // run.json, when kComplete
+  std::string why;  // for the log: why it is redone / refused
+};
+
+int CountLines(const std::string& path) {
+  std::ifstream in(path);
+  int n = 0;
+  for (std::string line; std::getline(in, line);) ++n;
+  return n;
+}
+
+// A run is complete for this request when its run.json records the same manifest and frame
+// range and its frames.jsonl holds every frame (the provenance line and one line per frame).
+// A shorter earlier result is superseded; a longer one is never replaced by a shorter request.
+PreviousRun InspectPrevious(const std::string& dir, const RunSpec& run, const FrameRange& range) {
+  PreviousRun p;
+  if (!fs::exists(dir)) return p;
+  p.state = PreviousRun::kRedo;
+  if (!fs::exists(dir + "/run.json")) {
+    p.why = "no run.json";
+    return p;
+  }
+  Json previous;
+  try {
+    previous = Json::parse(ReadFile(dir + "/run.json"));
+  } catch (const std::exception&) {
+    p.why = "run.json is unreadable";
+    return p;
+  }
+  if (!previous.is_object() || previous.value("manifest", Json()) != run.manifest) {
+    p.why = "its manifest differs";
+    return p;
+  }
+  const int first = previous.value("first_frame", 0);
+  const int frames = previous.value("frames", -1);
+  if (first != range.first || frames < range.count) {
+    p.why = "it covers frames " + std::to_string(first) + ".." + std::to_string(first + frames - 1);
+    return p;
+  }
+  if (frames > range.count) {
+    p.state = PreviousRun::kLonger;
+    p.why = "it holds " + std::to_string(frames) + " frames and this request covers " +
+            std::to_string(range.count);
+    return p;
+  }
+  if (!fs::exists(dir + "/frames.jsonl") || CountLines(dir + "/frames.jsonl") != frames + 1) {
+    p.why = "its frames.jsonl is missing or incomplete";
+    return p;
+  }
+  p.state = PreviousRun::kComplete;
+  p.summary = std::move(previous);
+  return p;
 }
 
 }  // namespace
@@ -174,49 +235,70 @@ Json RunExperiment(const Json& manifest, const PluginRegistry& registry,
   const std::vector<RunSpec> runs = ExpandRuns(manifest);
   ValidateRuns(runs, registry);
   const std::string out_dir = OutputDir(manifest, options);
-  // Synthesize each distinct dataset once, before runs go in parallel, and check that each
-  // opens, so that a broken dataset fails before any output is made.
-  for (const RunSpec& run : runs)
-    SequenceReader check(EnsureDataset(run.manifest, registry, options.quiet));
-  const bool made_out_dir = !fs::exists(out_dir);
-  fs::create_directories(out_dir);
-  std::vector<Json> results(runs.size());
-  std::vector<bool> done(runs.size(), false);
+  CheckResultsFolder(out_dir);  // before anything is written, the datasets included
+  // Synthesize each distinct dataset once, before runs go in parallel, and open each, so that a
+  // broken dataset fails before any output is made; each run's frame range comes from it.
+  std::vector<std::string> sequences(runs.size());
+  std::vector<FrameRange> ranges(runs.size());
   for (size_t i = 0; i < runs.size(); ++i) {
-    const std::string marker = out_dir + "/" + runs[i].name + "/run.json";
-    if (!fs::exists(marker)) continue;
-    try {
-      Json previous = Json::parse(ReadFile(marker));
-      if (previous["manifest"] == runs[i].manifest &&
-          (options.max_frames < 0 || previous["frames"] == options.max_frames)) {
-        results[i] = previous;
-        done[i] = true;
-        if (!options.quiet)
-          LogLine("[" + runs[i].name + "] complete, skipped (delete " + marker + " to redo)");
-      }
-    } catch (const std::exception&) {
-    }
+    sequences[i] = EnsureDataset(runs[i].manifest, registry, options.quiet);
+    ranges[i] = ResolveFrames(runs[i].manifest, SequenceReader(sequences[i]), options.max_frames);
   }
+  // One writer per results folder from here on (refused, or waited for with options.wait).
+  const ResultsFolderLock lock(out_dir, options.wait, options.quiet);
+  std::vector<Json> results(runs.size());
   std::vector<size_t> todo;
+  std::vector<std::string> longer;
   for (size_t i = 0; i < runs.size(); ++i) {
-    if (!done[i]) todo.push_back(i);
+    const std::string dir = out_dir + "/" + runs[i].name;
+    PreviousRun p = InspectPrevious(dir, runs[i], ranges[i]);
+    if (p.state == PreviousRun::kComplete) {
+      results[i] = std::move(p.summary);
+      if (!options.quiet)
+        LogLine("[" + runs[i].name + "] complete, skipped (delete " + dir + " to redo)");
+      continue;
+    }
+    if (p.state == PreviousRun::kLonger) longer.push_back(dir + " (" + p.why + ")");
+    if (p.state == PreviousRun::kRedo && !options.quiet)
+      LogLine("[" + runs[i].name + "] redone: " + p.why);
+    todo.push_back(i);
+  }
+  if (!longer.empty()) {
+    std::string list;
+    for (const auto& l : longer) list += "\n  " + l;
+    throw std::runtime_error(out_dir +
+                             ": a shorter run would replace longer results, which are kept; "
+                             "choose another --out or delete them:" +
+                             list);
   }
   if (!options.quiet && runs.size() > 1) {
     LogLine(std::to_string(runs.size()) + " runs, " + std::to_string(todo.size()) + " to do");
   }
+  // The summary describes one complete set of runs: an older one goes before runs change.
+  std::error_code ec;
+  if (!todo.empty()) fs::remove(out_dir + "/summary.json", ec);
   std::exception_ptr failure;
   std::mutex failure_mutex;
+  std::atomic<int> finished{static_cast<int>(runs.size() - todo.size())};
   tbb::parallel_for(0, static_cast<int>(todo.size()), 1, [&](int k) {
+    const size_t i = todo[k];
     try {
-      results[todo[k]] = RunOne(runs[todo[k]], registry, out_dir, options);
+      results[i] = RunOne(runs[i], registry, out_dir, sequences[i], ranges[i], options);
+      ++finished;
     } catch (...) {
       std::lock_guard<std::mutex> lock(failure_mutex);
       if (!failure) failure = std::current_exception();
     }
   });
   if (failure) {
-    std::error_code ec;
-    if (made_out_dir) fs::remove_all(out_dir, ec);  // nothing of a failed first run is left
+    // Finished runs stay (the next `mocap run` resumes from them); a results folder this call
+    // made and that holds no finished run goes, so a failed first attempt leaves nothing.
+    if (finished == 0 && lock.created()) {
+      fs::remove_all(out_dir, ec);
+    } else if (!options.quiet) {
+      LogLine(std::to_string(finished.load()) + " of " + std::to_string(runs.size()) +
+              " runs are complete in " + out_dir + " and kept; run again to resume");
+    }
     std::rethrow_exception(failure);
   }
   Json summary = {

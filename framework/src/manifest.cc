@@ -1,6 +1,8 @@
 // Manifests: reading, `--set` edits, the top-level schema and grid expansion.
 #include "mocap/manifest.h"
 
+#include <map>
+
 #include "mocap/io.h"
 #include "mocap/prediction.h"
 
@@ -80,6 +82,9 @@ std::string SafeName(std::string s) {
   for (char& c : s) {
     if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_' && c != '.') c = '_';
   }
+  // Never hidden (".", "..", and our private ".NAME.partial<PID>" folders start with a dot),
+  // never empty.
+  if (s.empty() || s[0] == '.') s = "_" + s;
   return s;
 }
 
@@ -157,6 +162,7 @@ std::vector<RunSpec> ExpandRuns(const Json& manifest) {
   }
   const TopLevel top = ReadTopLevel(base, false);
   std::vector<RunSpec> runs;
+  std::map<std::string, std::string> label_of_name;  // run folder name -> the labels behind it
   std::vector<size_t> idx(axes.size(), 0);
   while (true) {
     Json m = base;
@@ -190,6 +196,16 @@ std::vector<RunSpec> ExpandRuns(const Json& manifest) {
       s.seed = top.seed + static_cast<std::uint64_t>(r);
       s.name = SafeName((label.empty() ? top.name : label) +
                         (top.repeats > 1 ? "_r" + std::to_string(r) : ""));
+      // Run names are folder names: two grid points that map to one folder would overwrite
+      // each other's results, so they are refused here, which `check` runs too.
+      const std::string labels = label.empty() ? top.name : label;
+      const auto [it, fresh] = label_of_name.emplace(s.name, labels);
+      if (!fresh) {
+        throw ConfigError(axes.empty() ? "/name" : "/grid/axes",
+                          "the runs \"" + it->second + "\" and \"" + labels +
+                              "\" both get the run folder name " + s.name +
+                              " (labels keep only [A-Za-z0-9._-]); make the labels differ");
+      }
       s.manifest = m;
       s.manifest["seed"] = s.seed;
       s.index = static_cast<int>(runs.size());

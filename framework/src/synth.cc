@@ -12,6 +12,7 @@
 #include <system_error>
 #include <vector>
 
+#include "mocap/results_folder.h"
 #include "mocap/sequence.h"
 #include "synth_internal.h"
 
@@ -127,27 +128,48 @@ void SynthesizeInPlace(const BodyModel& model, const SynthOptions& options,
                        const std::function<void(const std::string& folder)>& finish,
                        const std::function<bool()>& made_meanwhile) {
   namespace fs = std::filesystem;
-  fs::path target = fs::path(out_dir).lexically_normal();
+  if (made_meanwhile && made_meanwhile()) return;
+  fs::path target = fs::absolute(fs::path(out_dir)).lexically_normal();
   if (!target.has_filename()) target = target.parent_path();  // "dir/" names dir
-  const fs::path partial = target.parent_path() / ("." + target.filename().string() + ".partial" +
-                                                   std::to_string(::getpid()));
+  // Nothing of the user's is replaced: only an empty folder or one that our own synthesis
+  // record says we made. Never the working folder or one that holds it (`--out .`).
+  std::error_code ec;
+  if (fs::exists(target, ec)) {
+    if (!fs::is_directory(target, ec))
+      throw std::runtime_error(out_dir + ": is a file, not a sequence folder; choose another path");
+    if (!fs::is_empty(target, ec) && !fs::exists(target / "synth_request.json", ec)) {
+      throw std::runtime_error(out_dir +
+                               ": exists and holds files that no mocap synthesis made (no "
+                               "synth_request.json); it is never replaced: choose another path");
+    }
+    const fs::path cwd = fs::current_path(ec).lexically_normal();
+    const auto rel = cwd.lexically_relative(target);
+    if (!rel.empty() && *rel.begin() != "..") {
+      throw std::runtime_error(out_dir +
+                               ": is the current folder or holds it, and cannot be replaced; "
+                               "choose another path");
+    }
+  }
+  // A killed synthesis leaves its private folder behind: those of dead processes go now.
+  RemoveStalePrivateFolders(target.string());
+  const fs::path partial = PrivateFolderFor(target.string());
   fs::remove_all(partial);
   try {
     Synthesize(model, options, partial.string(), progress);
     if (finish) finish(partial.string());
   } catch (...) {
-    fs::remove_all(partial);
+    fs::remove_all(partial, ec);
     throw;
   }
   if (made_meanwhile && made_meanwhile()) {
     fs::remove_all(partial);
     return;
   }
-  fs::remove_all(target);  // the stale sequence this one replaces
+  fs::remove_all(target);  // the stale sequence of ours this one replaces (checked above)
   std::error_code error;
   fs::rename(partial, target, error);
   if (error) {
-    fs::remove_all(partial);
+    fs::remove_all(partial, ec);
     if (made_meanwhile && made_meanwhile()) return;
     throw std::runtime_error(
         out_dir + ": cannot move the synthesized sequence into place: " + error.message());

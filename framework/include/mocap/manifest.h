@@ -34,7 +34,8 @@ Json LoadManifest(const std::string& path, const std::vector<std::string>& overr
 // The runs of a manifest, in grid order (the last axis moves fastest), each top level checked.
 std::vector<RunSpec> ExpandRuns(const Json& manifest);
 
-// A name with every character outside [A-Za-z0-9._-] replaced by '_'.
+// A name with every character outside [A-Za-z0-9._-] replaced by '_', and a leading '_' added
+// when it is empty or starts with a dot (never hidden, never "." or "..").
 std::string SafeName(std::string s);
 
 }  // namespace mocap

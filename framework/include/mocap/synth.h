@@ -88,8 +88,10 @@ State SynthMotionState(const SkeletonBodyModel& model, const std::string& motion
 void Synthesize(const BodyModel& model, const SynthOptions& options, const std::string& out_dir,
                 const std::function<void(int done, int total)>& progress);
 
-// Synthesize into a private sibling folder of `out_dir` and rename it into place when complete,
-// replacing whatever sequence was there: no reader (another process needing the same dataset,
+// Synthesize into a private sibling folder of `out_dir` (".NAME.partial<PID>"; those of dead
+// processes are removed first) and rename it into place when complete, replacing the sequence
+// there only when it is one of ours (empty, or with synth_request.json; std::runtime_error for a
+// file, a user's folder, or the current folder): no reader (another process needing the same dataset,
 // parallel tests) ever sees a half-written sequence, and an interrupted synthesis leaves nothing.
 // `finish(folder)` (may be empty) adds files to the private folder before the rename. When
 // `made_meanwhile()` (may be empty) says another process completed `out_dir` in the meantime, the
