@@ -1,7 +1,10 @@
 #include "mocap/config.h"
 
+#include <cctype>
 #include <cmath>
 #include <sstream>
+#include <stdexcept>
+#include <vector>
 
 namespace mocap {
 namespace {
@@ -37,7 +40,201 @@ const Json& NullJson() {
   return *null;
 }
 
+// The parser's position as a JSON pointer, kept from nlohmann's parser callback events; also
+// refuses duplicate keys and nesting beyond kMaxJsonDepth while the text is parsed (the parser
+// itself is iterative, the recursive copies come later).
+class JsonPositionTracker {
+ public:
+  explicit JsonPositionTracker(const std::string& source) : source_(source) {}
+
+  bool OnEvent(Json::parse_event_t event, const Json& parsed) {
+    using Event = Json::parse_event_t;
+    switch (event) {
+      case Event::object_start:
+      case Event::array_start:
+        if (levels_.size() >= static_cast<size_t>(kMaxJsonDepth)) {
+          throw std::runtime_error(source_ + ": " + Where() + "nested deeper than " +
+                                   std::to_string(kMaxJsonDepth) + " levels");
+        }
+        levels_.push_back(Level{event == Event::object_start, {}, {}, false, 0});
+        break;
+      case Event::key: {
+        Level& level = levels_.back();
+        level.key = parsed.get<std::string>();
+        level.has_key = true;
+        if (!level.keys.insert(level.key).second) {
+          throw std::runtime_error(source_ + ": " + Where() + "duplicate key \"" + level.key +
+                                   "\"");
+        }
+        break;
+      }
+      case Event::value:
+        NextElement();
+        break;
+      case Event::object_end:
+      case Event::array_end:
+        levels_.pop_back();
+        NextElement();
+        break;
+    }
+    return true;
+  }
+
+  // "/json/pointer: " of the value being parsed ("" at the top level), shortened when deep.
+  std::string Where() const {
+    const std::string p = Pointer();
+    if (p.empty()) return "";
+    return (p.size() > 120 ? p.substr(0, 117) + "..." : p) + ": ";
+  }
+
+ private:
+  struct Level {
+    bool object;
+    std::set<std::string> keys;
+    std::string key;
+    bool has_key;
+    size_t index;
+  };
+
+  std::string Pointer() const {
+    std::string p;
+    for (const Level& level : levels_) {
+      if (level.object) {
+        if (level.has_key) p += "/" + EscapePointerToken(level.key);
+      } else {
+        p += "/" + std::to_string(level.index);
+      }
+    }
+    return p;
+  }
+
+  void NextElement() {
+    if (!levels_.empty() && !levels_.back().object) ++levels_.back().index;
+  }
+
+  const std::string& source_;
+  std::vector<Level> levels_;
+};
+
+// "/a/b/c" -> {"a", "b", "c"}, undoing the ~0 and ~1 escapes. Throws std::invalid_argument for
+// a pointer that is not one (nlohmann's own text would name neither the option nor the rule).
+std::vector<std::string> PointerTokens(const std::string& pointer) {
+  if (pointer.empty() || pointer[0] != '/') {
+    throw std::invalid_argument("a JSON pointer starts with '/'");
+  }
+  std::vector<std::string> tokens(1);
+  for (size_t i = 1; i < pointer.size(); ++i) {
+    const char c = pointer[i];
+    if (c == '/') {
+      tokens.emplace_back();
+    } else if (c == '~') {
+      const char next = i + 1 < pointer.size() ? pointer[i + 1] : '\0';
+      if (next != '0' && next != '1') {
+        throw std::invalid_argument(
+            "invalid JSON pointer: '~' must be followed by 0 or 1 (~0 is '~', ~1 is '/')");
+      }
+      tokens.back() += next == '0' ? '~' : '/';
+      ++i;
+    } else {
+      tokens.back() += c;
+    }
+  }
+  return tokens;
+}
+
+// An array index token: decimal digits without a leading zero; -1 when it is none.
+long long ArrayIndex(const std::string& token) {
+  if (token.empty() || token.size() > 9 || (token.size() > 1 && token[0] == '0')) return -1;
+  for (char c : token) {
+    if (!std::isdigit(static_cast<unsigned char>(c))) return -1;
+  }
+  return std::stoll(token);
+}
+
+std::string Holding(const Json& j) {
+  return j.is_null() ? "null" : std::string("a ") + j.type_name();
+}
+
 }  // namespace
+
+JsonSyntaxError::~JsonSyntaxError() = default;
+
+std::string JsonErrorText(const std::exception& e) {
+  const std::string what = e.what();
+  const std::string prefix = "[json.exception.";
+  if (what.rfind(prefix, 0) == 0) {
+    const size_t end = what.find("] ");
+    if (end != std::string::npos) return what.substr(end + 2);
+  }
+  return what;
+}
+
+Json ParseJson(const std::string& text, const std::string& source) {
+  JsonPositionTracker tracker(source);
+  try {
+    return Json::parse(text, [&tracker](int /*depth*/, Json::parse_event_t event, Json& parsed) {
+      return tracker.OnEvent(event, parsed);
+    });
+  } catch (const Json::parse_error& e) {
+    throw JsonSyntaxError(source + ": invalid JSON: " + JsonErrorText(e));
+  } catch (const Json::exception& e) {
+    // A number that overflows a double (out_of_range.406) has no line; the pointer says where.
+    throw std::runtime_error(source + ": " + tracker.Where() + JsonErrorText(e));
+  }
+}
+
+void SetAtPointer(Json* document, const std::string& pointer, Json value,
+                  const std::string& context) {
+  std::vector<std::string> tokens;
+  try {
+    tokens = PointerTokens(pointer);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(pointer, (context.empty() ? "" : context + ": ") + e.what());
+  }
+  auto fail = [&](const std::string& reason) {
+    throw ConfigError(pointer, (context.empty() ? "" : context + ": ") + reason);
+  };
+  Json* at = document;
+  std::string walked;  // the pointer of `at`
+  for (size_t i = 0; i < tokens.size(); ++i) {
+    const std::string& token = tokens[i];
+    const bool last = i + 1 == tokens.size();
+    const std::string shown = walked.empty() ? "the document" : walked;
+    if (at->is_object()) {
+      if (last) {
+        (*at)[token] = std::move(value);
+        return;
+      }
+      auto it = at->find(token);
+      if (it == at->end()) {
+        fail(walked + "/" + EscapePointerToken(token) + " does not exist");
+      }
+      at = &*it;
+    } else if (at->is_array()) {
+      const long long index = ArrayIndex(token);
+      const long long size = static_cast<long long>(at->size());
+      if (index < 0) fail(shown + " is an array, '" + token + "' is not an index");
+      if (index > size || (index == size && !last)) {
+        fail(shown + " has " + std::to_string(size) + " element" + (size == 1 ? "" : "s") +
+             ", there is no " + walked + "/" + token +
+             (last ? " (" + std::to_string(size) + " appends one)" : ""));
+      }
+      if (last) {
+        if (index == size) {
+          at->push_back(std::move(value));
+        } else {
+          (*at)[static_cast<size_t>(index)] = std::move(value);
+        }
+        return;
+      }
+      at = &(*at)[static_cast<size_t>(index)];
+    } else {
+      fail(shown + " holds " + Holding(*at) + ", not an object or array, so it has no '" + token +
+           "'");
+    }
+    walked += "/" + EscapePointerToken(token);
+  }
+}
 
 ConfigError::ConfigError(const std::string& pointer, const std::string& message)
     : std::runtime_error((pointer.empty() ? std::string("/") : pointer) + ": " + message),
@@ -167,16 +364,14 @@ void ApplyOverride(Json* document, const std::string& assignment) {
   const std::string text = assignment.substr(eq + 1);
   Json value;
   try {
-    value = Json::parse(text);
-  } catch (const Json::parse_error&) {
-    value = text;
+    value = ParseJson(text, "--set value");
+  } catch (const JsonSyntaxError&) {
+    value = text;  // not JSON: a bare word is a string
+  } catch (const std::exception& e) {
+    // JSON, but too deep, with duplicate keys or an overflowing number: not a string either.
+    throw ConfigError(pointer, e.what());
   }
-  Json::json_pointer ptr(pointer);
-  if (!document->contains(ptr.parent_pointer())) {
-    throw ConfigError(pointer,
-                      "--set: parent " + ptr.parent_pointer().to_string() + " does not exist");
-  }
-  (*document)[ptr] = value;
+  SetAtPointer(document, pointer, std::move(value), "--set");
 }
 
 }  // namespace mocap

@@ -32,7 +32,8 @@ TopLevel ReadTopLevel(const Json& m, bool allow_grid) {
     ConfigReader d(r.Require("dataset"));
     if (d.String("path", "").empty()) throw ConfigError("/dataset/path", "missing key");
     d.Int("first_frame", 0, 0, 10000000);
-    d.Int("frames", -1, -1, 10000000);
+    // Absent means every frame; zero frames would be a run with nothing scored (error 0 mm).
+    d.Int("frames", 1, 1, 10000000);
     d.Child("synthesize");
     d.Finish();
   }
@@ -83,6 +84,23 @@ std::string SafeName(std::string s) {
   return s;
 }
 
+Json ParseManifestText(const std::string& text, const std::string& source_name,
+                       const std::vector<std::string>& overrides) {
+  Json m = ParseJson(text, source_name);
+  if (!m.is_object()) throw std::runtime_error(source_name + ": a manifest must be a JSON object");
+  for (const auto& o : overrides) ApplyOverride(&m, o);
+  if (!overrides.empty()) m["overrides"] = overrides;
+  // "overrides" records the edits (a resolved manifest read back has it); it is no setting.
+  if (m.contains("overrides")) {
+    Json settings = m;
+    settings.erase("overrides");
+    ReadTopLevel(settings, true);
+  } else {
+    ReadTopLevel(m, true);
+  }
+  return m;
+}
+
 Json LoadManifest(const std::string& path, const std::vector<std::string>& overrides) {
   std::string text;
   try {
@@ -90,18 +108,7 @@ Json LoadManifest(const std::string& path, const std::vector<std::string>& overr
   } catch (const std::exception&) {
     throw std::runtime_error(path + ": cannot read manifest");
   }
-  Json m;
-  try {
-    m = Json::parse(text);
-  } catch (const Json::parse_error& e) {
-    throw std::runtime_error(path + ": invalid JSON: " + e.what());
-  }
-  if (!m.is_object()) throw std::runtime_error(path + ": a manifest must be a JSON object");
-  for (const auto& o : overrides) ApplyOverride(&m, o);
-  if (!overrides.empty()) m["overrides"] = overrides;
-  ReadTopLevel(m.contains("overrides") ? [&] { Json c = m; c.erase("overrides"); return c; }() : m,
-               true);
-  return m;
+  return ParseManifestText(text, path, overrides);
 }
 
 std::vector<RunSpec> ExpandRuns(const Json& manifest) {
@@ -169,17 +176,12 @@ std::vector<RunSpec> ExpandRuns(const Json& manifest) {
       const bool dataset_axis = !p.edits.empty() && p.edits[0].first.rfind("/dataset", 0) == 0;
       if (!dataset_axis) config += (config.empty() ? "" : "_") + p.label;
       for (const auto& [pointer, value] : p.edits) {
-        Json::json_pointer ptr;
         try {
-          ptr = Json::json_pointer(pointer);
-        } catch (const std::exception&) {
-          throw ConfigError("/grid/axes/" + std::to_string(a), "invalid JSON pointer " + pointer);
+          SetAtPointer(&m, pointer, value, "");
+        } catch (const ConfigError& e) {
+          // Blame the axis (where the user wrote the edit), then say what the edit met.
+          throw ConfigError("/grid/axes/" + std::to_string(a), std::string("edit ") + e.what());
         }
-        if (!m.contains(ptr.parent_pointer())) {
-          throw ConfigError("/grid/axes/" + std::to_string(a),
-                            "edit " + pointer + ": parent does not exist in the manifest");
-        }
-        m[ptr] = value;
       }
     }
     ReadTopLevel(m, false);

@@ -68,8 +68,38 @@ class ConfigReader {
   std::set<std::string> consumed_;
 };
 
-// Applies `--set /json/pointer=value` edits: value is parsed as JSON when it parses, otherwise
-// taken as a string. Throws ConfigError naming the pointer when the parent does not exist.
+// The deepest nesting ParseJson accepts. Manifests and headers nest a few levels; the limit
+// keeps nlohmann's recursive copy and dump from overflowing the stack on hostile input.
+constexpr int kMaxJsonDepth = 64;
+
+// A syntax error in JSON text (as opposed to valid JSON that ParseJson refuses).
+class JsonSyntaxError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+  ~JsonSyntaxError() override;
+};
+
+// Parses JSON text from `source` (a file name, or e.g. "--set /seed") and refuses what
+// nlohmann would accept or crash on: nesting deeper than kMaxJsonDepth, duplicate keys (nlohmann
+// keeps the last), numbers that overflow a double. Errors are one line, "SOURCE: /json/path:
+// what" (or "SOURCE: invalid JSON: parse error at line L, column C: ..."), without nlohmann's
+// "[json.exception...]" prefix; syntax errors throw JsonSyntaxError, the rest
+// std::runtime_error. Usable on any text, e.g. by fuzz targets.
+Json ParseJson(const std::string& text, const std::string& source);
+
+// nlohmann's exception text without its "[json.exception.type.NNN] " prefix.
+std::string JsonErrorText(const std::exception& e);
+
+// Sets `document` at a JSON pointer. Every parent must exist and be an object or an array; an
+// array index must be an existing element or the one past the end (append). Throws ConfigError
+// at `pointer` saying which step failed, after `context` (e.g. "--set"; may be empty):
+// "/seed/x: --set: /seed holds a number, not an object or array, so it has no 'x'".
+void SetAtPointer(Json* document, const std::string& pointer, Json value,
+                  const std::string& context);
+
+// Applies `--set /json/pointer=value` edits: value is parsed as JSON when it is JSON (ParseJson:
+// too deep, duplicate keys and overflowing numbers are errors), otherwise taken as a string.
+// Throws ConfigError naming the pointer when it is malformed or does not lead into the document.
 void ApplyOverride(Json* document, const std::string& assignment);
 
 }  // namespace mocap

@@ -31,6 +31,11 @@ struct RunSpec {
 // level. Throws ConfigError (message starts with the JSON path) or std::runtime_error naming
 // the file. Plugin blocks are checked by ValidateRuns (experiment.h).
 Json LoadManifest(const std::string& path, const std::vector<std::string>& overrides);
+// The same from manifest text; `source_name` stands for the file in errors. JSON is parsed by
+// ParseJson (config.h): nesting deeper than kMaxJsonDepth, duplicate keys and overflowing numbers
+// are refused. For callers without a file (fuzz targets, tests).
+Json ParseManifestText(const std::string& text, const std::string& source_name,
+                       const std::vector<std::string>& overrides);
 // The runs of a manifest, in grid order (the last axis moves fastest), each top level checked.
 std::vector<RunSpec> ExpandRuns(const Json& manifest);
 
