@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <stdexcept>
 #include <vector>
 
@@ -14,6 +15,8 @@ namespace mocap {
 namespace {
 
 constexpr int kCalNumbers = 22;  // fc(2) cc(2) alpha_c(1) kc(5) R(9) T(3)
+
+std::string Format(double value);
 
 [[noreturn]] void Fail(const std::string& path, const std::string& what) {
   throw std::runtime_error(path + ": " + what);
@@ -43,6 +46,53 @@ std::vector<double> ParseNumbers(const std::string& path, const std::string& tex
   }
   return numbers;
 }
+
+std::string Show(const Eigen::Vector2d& v) { return Format(v.x()) + " " + Format(v.y()); }
+
+// What makes a calibration meaningless, or "" when it is sane. The bounds are generous: real
+// focal lengths are 100..10^5 px, real principal points lie near the image centre.
+std::string CalibrationProblem(const Camera& c) {
+  if (c.width < 1 || c.height < 1) {
+    return "image size " + std::to_string(c.width) + "x" + std::to_string(c.height) +
+           " must be positive";
+  }
+  const bool finite = c.fc.allFinite() && c.cc.allFinite() && std::isfinite(c.alpha_c) &&
+                      c.kc.allFinite() && c.R.allFinite() && c.T.allFinite();
+  if (!finite) return "a value is not finite (NaN or infinite)";
+  if (!(c.fc.minCoeff() >= kMinFocalPx && c.fc.maxCoeff() <= kMaxFocalPx)) {
+    return "focal length fc = " + Show(c.fc) + " px must lie in [" + Format(kMinFocalPx) + ", " +
+           Format(kMaxFocalPx) + "]";
+  }
+  // Within one image size of the image on every side.
+  if (!(c.cc.x() >= -c.width && c.cc.x() <= 2.0 * c.width && c.cc.y() >= -c.height &&
+        c.cc.y() <= 2.0 * c.height)) {
+    return "principal point cc = " + Show(c.cc) + " px lies far outside the " +
+           std::to_string(c.width) + "x" + std::to_string(c.height) + " image";
+  }
+  if (!(std::abs(c.alpha_c) <= 1.0))
+    return "skew alpha_c = " + Format(c.alpha_c) + " must be in [-1, 1]";
+  if (!(c.kc.cwiseAbs().maxCoeff() <= kMaxDistortion)) {
+    return "a distortion coefficient kc exceeds " + Format(kMaxDistortion) + " in magnitude";
+  }
+  const double orthonormality = (c.R * c.R.transpose() - Eigen::Matrix3d::Identity()).norm();
+  if (!(orthonormality <= kRotationTolerance)) {
+    return "R is not a rotation: |R R^T - I| = " + Format(orthonormality);
+  }
+  if (!(c.R.determinant() > 0)) return "R is a reflection (det R = -1), not a rotation";
+  if (!(c.T.norm() <= kMaxTranslationMm)) {
+    return "translation |T| = " + Format(c.T.norm()) + " mm exceeds " + Format(kMaxTranslationMm);
+  }
+  return "";
+}
+
+}  // namespace
+
+void CheckCalibration(const Camera& camera, const std::string& where) {
+  const std::string problem = CalibrationProblem(camera);
+  if (!problem.empty()) throw std::runtime_error(where + ": " + problem);
+}
+
+namespace {
 
 std::string Format(double value) {
   char buffer[32];
@@ -85,6 +135,8 @@ Camera ReadCalFile(const std::string& path, int width, int height) {
     for (int c = 0; c < 3; ++c) camera.R(r, c) = n[10 + 3 * r + c];
   }
   camera.T = Eigen::Vector3d(n[19], n[20], n[21]);
+  // The file is named after its camera (calibration/C1.cal).
+  CheckCalibration(camera, path + ": camera " + std::filesystem::path(path).stem().string());
   return camera;
 }
 

@@ -45,11 +45,13 @@ std::shared_ptr<BodyModel> SynthModel(const Json& synth, const PluginRegistry& r
                                       SynthOptions* so) {
   ConfigReader r(ConfigNode(synth, "/dataset/synthesize"));
   ReadSynthOptions(&r, so);
-  const ConfigNode model_node = r.Child("model");
+  ConfigReader model_reader(r.Child("model"));
   r.Finish();
-  Json model_config = model_node.json().is_null() ? Json{{"type", "cone_body"}} : model_node.json();
-  const std::string type = model_config.value("type", "cone_body");
-  const Json model_options = model_config.value("options", Json::object());
+  // Through a ConfigReader, so that a model block of the wrong type is our error, not nlohmann's.
+  const std::string type = model_reader.String("type", "cone_body");
+  const ConfigNode options_node = model_reader.Child("options");
+  model_reader.Finish();
+  const Json model_options = options_node.json().is_null() ? Json::object() : options_node.json();
   auto model =
       registry.CreateModel(type, ConfigNode(model_options, "/dataset/synthesize/model/options"),
                            "/dataset/synthesize/model/type");
@@ -100,6 +102,14 @@ FrameRange ResolveFrames(const Json& manifest, const SequenceReader& seq, int ma
   FrameRange r;
   r.first = ds.value("first_frame", 0);
   r.count = ds.value("frames", -1);
+  // A run of zero frames scores nothing and would report an error of 0 mm.
+  if (ds.contains("frames") && r.count < 1) {
+    throw ConfigError("/dataset/frames", "must be >= 1, got " + ds["frames"].dump());
+  }
+  if (max_frames == 0 || max_frames < -1) {
+    throw std::invalid_argument("max_frames must be >= 1 (or -1: all frames), got " +
+                                std::to_string(max_frames));
+  }
   const int available = seq.header().frame_count - r.first;
   if (available <= 0) {
     throw ConfigError("/dataset/first_frame", "sequence " + seq.dir() + " has only " +

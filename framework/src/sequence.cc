@@ -12,6 +12,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "mocap/config.h"
 #include "mocap/io.h"
 
 namespace mocap {
@@ -99,12 +100,7 @@ std::string StringKey(const std::string& path, const nlohmann::json& j, const ch
 }
 
 SequenceHeader ParseHeader(const std::string& path) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(ReadFile(path));
-  } catch (const nlohmann::json::exception& e) {
-    Fail(path, std::string("invalid JSON: ") + e.what());
-  }
+  const nlohmann::json j = ParseJson(ReadFile(path), path);
   if (!j.is_object()) Fail(path, "must be a JSON object, got " + std::string(j.type_name()));
 
   SequenceHeader h;
@@ -157,6 +153,12 @@ void AppendNumber(std::string* out, double value) {
   *out += buffer;
 }
 
+std::string Compact(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof(buffer), "%g", value);
+  return buffer;
+}
+
 std::string Trim(const std::string& s) {
   size_t b = 0, e = s.size();
   while (b < e && std::isspace(static_cast<unsigned char>(s[b]))) ++b;
@@ -181,9 +183,17 @@ struct CsvTable {
   std::vector<std::vector<double>> rows;
 };
 
+// Which values a CSV may hold: finite with |v| <= max_abs, and NaN where `nan_allowed`.
+struct CsvValueRule {
+  double max_abs;
+  bool nan_allowed;
+  std::string unit;  // for the error message
+};
+
 // Reads `path` whose header announces the column count; `expected_values`, when >= 0, is the
 // number of values (frame column excluded) every row must have.
-CsvTable ReadCsv(const std::string& path, int frame_count, int expected_values) {
+CsvTable ReadCsv(const std::string& path, int frame_count, int expected_values,
+                 const CsvValueRule& rule) {
   const std::string text = ReadFile(path);
   std::vector<std::string> lines;
   size_t start = 0;
@@ -236,6 +246,13 @@ CsvTable ReadCsv(const std::string& path, int frame_count, int expected_values) 
                where + "expected frame number " + std::to_string(frame) + ", got '" + f + "'");
         }
       } else {
+        // strtod reads "inf", "nan" and "1e999" (as inf) without complaint.
+        const bool allowed_nan = std::isnan(v) && rule.nan_allowed;
+        if (!allowed_nan && !(std::abs(v) <= rule.max_abs)) {
+          Fail(path, where + "column " + std::to_string(i + 1) + " (" + header[i] + ") is '" + f +
+                         "', expected a finite number within +-" + Compact(rule.max_abs) +
+                         rule.unit + (rule.nan_allowed ? " (or nan for an absent value)" : ""));
+        }
         row[i - 1] = v;
       }
     }
@@ -315,7 +332,13 @@ void CheckImageToWrite(const std::string& path, const cv::Mat& bgr, int width, i
 
 void WriteImageFile(const std::string& path, const cv::Mat& bgr) {
   WriteFileAtomicWith(path, [&bgr](const std::string& tmp) {
-    if (!cv::imwrite(tmp, bgr)) throw std::runtime_error("cv::imwrite failed");
+    bool written = false;
+    try {
+      written = cv::imwrite(tmp, bgr);
+    } catch (const cv::Exception& e) {
+      throw std::runtime_error("cv::imwrite: " + e.err);  // e.what() spans lines
+    }
+    if (!written) throw std::runtime_error("cv::imwrite returned false");
   });
 }
 
@@ -351,7 +374,8 @@ SequenceReader::SequenceReader(const std::string& dir) : dir_(dir) {
 
   const std::string endpoints_path = EndpointsPath(dir_);
   if (Exists(endpoints_path)) {
-    const CsvTable t = ReadCsv(endpoints_path, header_.frame_count, kEndpointColumns);
+    const CsvTable t = ReadCsv(endpoints_path, header_.frame_count, kEndpointColumns,
+                               {kMaxGroundTruthMm, true, " mm"});
     endpoints_.reserve(t.rows.size());
     for (const std::vector<double>& row : t.rows) {
       endpoints_.push_back(Eigen::Map<const Endpoints>(row.data()));
@@ -359,10 +383,61 @@ SequenceReader::SequenceReader(const std::string& dir) : dir_(dir) {
   }
   const std::string states_path = StatesPath(dir_);
   if (Exists(states_path)) {
-    const CsvTable t = ReadCsv(states_path, header_.frame_count, -1);
+    const CsvTable t =
+        ReadCsv(states_path, header_.frame_count, -1, {kMaxStateMagnitude, false, ""});
     states_.reserve(t.rows.size());
     for (const std::vector<double>& row : t.rows) {
       states_.push_back(Eigen::Map<const State>(row.data(), static_cast<Eigen::Index>(row.size())));
+    }
+  }
+  if (!endpoints_.empty()) CheckSubjectInView();
+}
+
+// A calibration can be sane on its own and still look away from the scene (a flipped R, a
+// translation in metres): the subject of the first frame must be in front of every camera and
+// project near its image.
+void SequenceReader::CheckSubjectInView() const {
+  const Endpoints& first = endpoints_[0];
+  // A nan coordinate marks an absent endpoint (the metric skips it).
+  Eigen::Vector3d subject = first.col(kTorsoDistal);
+  std::string what = "pelvis";
+  if (!subject.allFinite()) {
+    // No pelvis: the mean of the endpoints present.
+    subject.setZero();
+    int present = 0;
+    for (int e = 0; e < kNumEndpoints; ++e) {
+      if (first.col(e).allFinite()) {
+        subject += first.col(e);
+        ++present;
+      }
+    }
+    if (present == 0) {
+      Fail(EndpointsPath(dir_),
+           "line 2 (frame 0): every endpoint is nan; the first frame must "
+           "place the subject");
+    }
+    subject /= present;
+    what = "mean endpoint";
+  }
+  char position[96];
+  std::snprintf(position, sizeof(position), "(%.0f, %.0f, %.0f) mm", subject.x(), subject.y(),
+                subject.z());
+  const std::string subject_text =
+      "the ground-truth " + what + " of frame 0 " + position + " (ground_truth/endpoints.csv)";
+  for (const Camera& c : cameras_) {
+    const std::string where = CalPath(dir_, c.name) + ": camera " + c.name;
+    const double depth = (c.R * subject + c.T).z();
+    Eigen::Vector2d uv;
+    if (!c.Project(subject, &uv)) {
+      Fail(where, subject_text + " is behind the camera (depth " + Compact(depth) + " mm)");
+    }
+    const double w = c.width, h = c.height;
+    const double margin = kSubjectViewMargin;
+    if (!(uv.x() >= -margin * w && uv.x() <= (1 + margin) * w && uv.y() >= -margin * h &&
+          uv.y() <= (1 + margin) * h)) {
+      Fail(where, subject_text + " projects to (" + Compact(uv.x()) + ", " + Compact(uv.y()) +
+                      ") px, more than " + Compact(margin) + " image sizes outside the " +
+                      std::to_string(c.width) + "x" + std::to_string(c.height) + " image");
     }
   }
 }
@@ -426,6 +501,8 @@ SequenceWriter::SequenceWriter(const std::string& dir, SequenceHeader header,
       Fail(where, "camera " + std::to_string(i) + " is named '" + c.name + "', the header says '" +
                       header_.camera_names[i] + "'");
     }
+    // The reader refuses a meaningless calibration; so does the writer, before any image.
+    CheckCalibration(c, where + ": camera " + c.name);
     // The reader takes the image size from the header, so a differing camera would not
     // round-trip.
     if (c.width != header_.width || c.height != header_.height) {

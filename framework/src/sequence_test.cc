@@ -103,7 +103,7 @@ class SequenceTest : public ::testing::Test {
     endpoints_[0](0, 0) = std::numeric_limits<double>::quiet_NaN();  // a missing endpoint
     endpoints_[1](2, 19) = -0.0;
     states_[2](0) = std::numeric_limits<double>::denorm_min();
-    states_[2](1) = std::numeric_limits<double>::max();
+    states_[2](1) = std::nextafter(kMaxStateMagnitude, 0.0);  // the largest a reader accepts
     states_[2](2) = 0.1;
     for (int c = 0; c < 2; ++c) backgrounds_[c] = RandomImage(&rng);
   }

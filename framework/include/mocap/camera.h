@@ -34,8 +34,23 @@ struct Camera {
   }
 };
 
+// Bounds of a sane calibration (CheckCalibration). HumanEva's cameras have fc ~ 1000 px,
+// kc < 1, |T| of a few metres and R orthonormal to 1e-9; the .cal files print 6+ digits.
+constexpr double kMinFocalPx = 1.0;
+constexpr double kMaxFocalPx = 1e6;
+constexpr double kMaxDistortion = 1e3;
+constexpr double kRotationTolerance = 1e-4;  // |R R^T - I| (Frobenius)
+constexpr double kMaxTranslationMm = 1e8;    // 100 km
+
+// Throws std::runtime_error("WHERE: what") unless every value is finite, fc lies in
+// [kMinFocalPx, kMaxFocalPx], the principal point within one image size of the image, |alpha_c|
+// <= 1, |kc| <= kMaxDistortion, R a rotation (orthonormal within kRotationTolerance, det > 0)
+// and |T| <= kMaxTranslationMm.
+void CheckCalibration(const Camera& camera, const std::string& where);
+
 // Reads a HumanEva .cal file: whitespace-separated fc(2) cc(2) alpha_c(1) kc(5) R(9, row-major)
-// T(3). Throws std::runtime_error naming the file when it is missing or malformed.
+// T(3). Throws std::runtime_error naming the file (and the camera, the file's stem) when it is
+// missing, malformed or fails CheckCalibration.
 Camera ReadCalFile(const std::string& path, int width, int height);
 // Writes the same format with full double precision (atomically: temporary file, then rename).
 void WriteCalFile(const std::string& path, const Camera& camera);

@@ -24,7 +24,8 @@ void CheckDataset(const Json& manifest, const PluginRegistry& registry, int mode
 
 // The frames a run tracks: [first, first + count). /dataset/first_frame and /dataset/frames of
 // the manifest, capped by `max_frames` (-1: no cap). Throws ConfigError when the sequence does
-// not reach first_frame.
+// not reach first_frame or /dataset/frames is < 1, std::invalid_argument for max_frames 0 or
+// < -1: a run always tracks at least one frame.
 struct FrameRange {
   int first = 0;
   int count = 0;

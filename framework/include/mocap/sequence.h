@@ -7,7 +7,11 @@
 //   SEQ/ground_truth/endpoints.csv     frame, then the 20 HumanEva endpoints x,y,z (mm)
 //   SEQ/ground_truth/states.csv        frame, then the generating model's state vector
 //
-// Every error names the file (and frame) that is missing or malformed.
+// Every error names the file (and frame) that is missing or malformed. Beyond the format, the
+// reader checks meaning: each calibration passes CheckCalibration (camera.h); ground-truth values
+// are finite and bounded (kMaxGroundTruthMm, kMaxStateMagnitude; an endpoint coordinate may be
+// nan, meaning absent); the subject of frame 0 (the ground-truth pelvis) is in front of every
+// camera and projects within kSubjectViewMargin image sizes of its image.
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -19,6 +23,13 @@
 #include "mocap/camera.h"
 
 namespace mocap {
+
+// Ground-truth endpoints beyond 1 km from the origin are not a capture volume but garbage.
+constexpr double kMaxGroundTruthMm = 1e6;
+// Every state coordinate, positions (mm) and angles (rad) alike: 1 km, or ~160000 turns.
+constexpr double kMaxStateMagnitude = 1e6;
+// How far outside its image (in image sizes) the frame-0 subject may project in each camera.
+constexpr double kSubjectViewMargin = 3.0;
 
 struct SequenceHeader {
   std::string name;
@@ -33,7 +44,8 @@ struct SequenceHeader {
 
 class SequenceReader {
  public:
-  // Reads and checks the header, calibrations and ground truth; images are read lazily.
+  // Reads and checks the header, calibrations and ground truth (see above); images are read
+  // lazily. Throws std::runtime_error naming the file, and the camera, line or frame.
   explicit SequenceReader(const std::string& dir);
 
   const SequenceHeader& header() const { return header_; }
@@ -51,6 +63,8 @@ class SequenceReader {
   bool has_ground_truth() const { return !endpoints_.empty(); }
 
  private:
+  void CheckSubjectInView() const;
+
   std::string dir_;
   SequenceHeader header_;
   std::vector<Camera> cameras_;
