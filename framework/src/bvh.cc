@@ -13,6 +13,12 @@ namespace {
 
 constexpr double kDeg = M_PI / 180.0;
 
+std::string Compact(double value) {
+  std::ostringstream out;
+  out << value;
+  return out.str();
+}
+
 // A whitespace-separated word of the HIERARCHY section and the line it came from (1-based), so
 // that every parse error can point at the offending line.
 struct Token {
@@ -53,7 +59,7 @@ class BvhParser {
     if (!More() || Peek().text != "ROOT") Fail("expected ROOT");
     while (More() && Peek().text == "ROOT") {
       Next();
-      ParseJoint(&clip, -1);
+      ParseJoint(&clip, -1, 1);
     }
     if (More()) Fail(Peek().line, "expected ROOT or MOTION, got '" + Peek().text + "'");
     if (motion_line == lines_.size()) Fail(LastLine(), "expected MOTION");
@@ -109,9 +115,13 @@ class BvhParser {
     Fail(t.line, "unknown channel '" + t.text + "'");
   }
 
-  // After ROOT/JOINT: name { OFFSET CHANNELS (JOINT | End Site)* }.
-  void ParseJoint(BvhClip* clip, int parent) {
+  // After ROOT/JOINT: name { OFFSET CHANNELS (JOINT | End Site)* }. `depth` counts the joint
+  // and its ancestors; the recursion stops at kMaxBvhDepth instead of at the end of the stack.
+  void ParseJoint(BvhClip* clip, int parent, int depth) {
     const Token& name = Next();
+    if (depth > kMaxBvhDepth) {
+      Fail(name.line, "joints nested deeper than " + std::to_string(kMaxBvhDepth) + " levels");
+    }
     if (name.text == "{") Fail(name.line, "expected a joint name");
     BvhJoint joint;
     joint.name = name.text;
@@ -138,7 +148,7 @@ class BvhParser {
       const Token& t = Next();
       if (t.text == "}") break;
       if (t.text == "JOINT") {
-        ParseJoint(clip, index);
+        ParseJoint(clip, index, depth + 1);
       } else if (t.text == "End") {
         Expect("Site");
         Expect("{");
@@ -175,6 +185,15 @@ class BvhParser {
           frames != std::floor(frames) || (words >> extra)) {
         Fail(lines_[i].first, "expected 'Frames: <count>'");
       }
+      // One line per frame: a count beyond the lines left (or the cap) would only allocate.
+      const size_t lines_left = lines_.size() - i - 1;
+      if (frames > kMaxBvhFrames || frames > static_cast<double>(lines_left)) {
+        Fail(lines_[i].first, "Frames: " + value + " exceeds " +
+                                  (frames > kMaxBvhFrames
+                                       ? "the limit of " + std::to_string(kMaxBvhFrames) + " frames"
+                                       : "the " + std::to_string(lines_left) +
+                                             " lines left in the file (one per frame)"));
+      }
       ++i;
     }
     if (!next_nonempty()) Fail(LastLine(), "expected Frame Time:");
@@ -183,9 +202,11 @@ class BvhParser {
       std::string key1, key2, value, extra;
       words >> key1 >> key2 >> value;
       double t = 0;
-      if (key1 != "Frame" || key2 != "Time:" || !ParseDouble(value, &t) || t <= 0 ||
-          (words >> extra)) {
-        Fail(lines_[i].first, "expected 'Frame Time: <seconds>' (> 0)");
+      if (key1 != "Frame" || key2 != "Time:" || !ParseDouble(value, &t) ||
+          !(t >= kMinBvhFrameTime && t <= kMaxBvhFrameTime) || (words >> extra)) {
+        Fail(lines_[i].first, "expected 'Frame Time: <seconds>' with seconds in [" +
+                                  Compact(kMinBvhFrameTime) + ", " + Compact(kMaxBvhFrameTime) +
+                                  "]");
       }
       // Frame times are printed with few digits (CMU ".0083333" = 120.0005 Hz); a rate that is a
       // whole number of Hz up to that rounding is taken as exact, so resampling to a divisor rate
@@ -210,6 +231,10 @@ class BvhParser {
       while (words >> word) {
         double v = 0;
         if (!ParseDouble(word, &v)) Fail(lines_[i].first, "expected a number, got '" + word + "'");
+        if (!(std::abs(v) <= kMaxBvhValue)) {
+          Fail(lines_[i].first, "value " + std::to_string(values.size() + 1) + " is " + word +
+                                    ", beyond +-" + Compact(kMaxBvhValue));
+        }
         values.push_back(v);
       }
       if (static_cast<int>(values.size()) != clip->channel_count) {
@@ -266,6 +291,11 @@ BvhClip ReadBvh(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error(path + ": cannot open");
   return BvhParser(path, in).Parse();
+}
+
+BvhClip ParseBvhText(const std::string& text, const std::string& source_name) {
+  std::istringstream in(text);
+  return BvhParser(source_name, in).Parse();
 }
 
 BvhFrameConvention::BvhFrameConvention() : BvhFrameConvention(1.0) {}

@@ -30,8 +30,20 @@ struct BvhClip {
   double fps() const { return 1.0 / frame_time; }
 };
 
-// Parses a BVH file. Errors name the file and line ("clip.bvh:12: expected OFFSET").
+// Limits of what ReadBvh accepts. Real skeletons nest ~10 joints deep and clips last minutes at
+// 120 Hz; the limits stop a hostile file from exhausting the stack or the memory.
+constexpr int kMaxBvhDepth = 256;          // joints from the root to the deepest one
+constexpr int kMaxBvhFrames = 10000000;    // about 23 hours at 120 Hz
+constexpr double kMinBvhFrameTime = 1e-6;  // seconds per frame: 1 MHz
+constexpr double kMaxBvhFrameTime = 3600;  // one frame an hour
+constexpr double kMaxBvhValue = 1e7;       // any channel value (degrees or file units)
+
+// Parses a BVH file. Errors name the file and line ("clip.bvh:12: expected OFFSET"). Besides
+// the syntax, it refuses the limits above, a "Frames:" count beyond the lines in the file,
+// channel counts outside 0..6, non-finite numbers and motion lines of the wrong length.
 BvhClip ReadBvh(const std::string& path);
+// The same from text; `source_name` stands for the file in errors (for fuzz targets, tests).
+BvhClip ParseBvhText(const std::string& text, const std::string& source_name);
 
 // How a clip's coordinates become the framework's world (mm, z up, the subject at zero rotation
 // facing +y with its right side at +x; skeleton.h): p_world = axes * (unit_mm * p_file).
