@@ -63,6 +63,20 @@ void Commit(const std::string& tmp, const std::string& path) {
   }
 }
 
+// Why a file cannot be made in `path`'s folder ("" when one can): writers like cv::imwrite
+// only say that they failed, so try it ourselves and keep errno.
+std::string FolderProblem(const fs::path& path) {
+  const fs::path folder = path.parent_path().empty() ? fs::path(".") : path.parent_path();
+  const std::string probe = TempPath(path, ".probe");
+  std::FILE* f = std::fopen(probe.c_str(), "wb");
+  if (f == nullptr) {
+    return "cannot create files in " + folder.string() + ": " + std::strerror(errno);
+  }
+  std::fclose(f);
+  RemoveQuietly(probe);
+  return "";
+}
+
 }  // namespace
 
 void WriteFileAtomic(const std::string& path, const std::string& contents) {
@@ -92,11 +106,16 @@ void WriteFileAtomicWith(const std::string& path,
   const fs::path p(path);
   CreateParent(p);
   const std::string tmp = TempPath(p, p.extension().string());
+  // The path once, then why: the writer's own reason and, when it is the folder, the folder's.
+  auto fail = [&](const std::string& reason) {
+    RemoveQuietly(tmp);
+    const std::string folder = FolderProblem(p);
+    Fail(path, "cannot write: " + reason + (folder.empty() ? "" : " (" + folder + ")"));
+  };
   try {
     write(tmp);
   } catch (const std::exception& e) {
-    RemoveQuietly(tmp);
-    Fail(path, e.what());
+    fail(e.what());
   } catch (...) {
     RemoveQuietly(tmp);
     throw;
@@ -104,7 +123,7 @@ void WriteFileAtomicWith(const std::string& path,
   // Callbacks like cv::imwrite report failure by a return value the callback may ignore;
   // a missing temporary is the one failure we can always detect.
   std::error_code ec;
-  if (!fs::is_regular_file(tmp, ec)) Fail(path, "writer did not produce the file");
+  if (!fs::is_regular_file(tmp, ec)) fail("the writer did not produce the file");
   Commit(tmp, path);
 }
 

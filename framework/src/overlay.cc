@@ -63,7 +63,13 @@ void WriteOverlay(const std::string& path, const SequenceReader& seq, int frame,
                                     tiles[0].cols, tiles[0].rows)));
   }
   WriteFileAtomicWith(path, [&](const std::string& tmp) {
-    if (!cv::imwrite(tmp, canvas)) throw std::runtime_error(path + ": cannot write image");
+    bool written = false;
+    try {
+      written = cv::imwrite(tmp, canvas);
+    } catch (const cv::Exception& e) {
+      throw std::runtime_error("cv::imwrite: " + e.err);  // e.what() spans lines
+    }
+    if (!written) throw std::runtime_error("cv::imwrite returned false");
   });
 }
 

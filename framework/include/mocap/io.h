@@ -10,6 +10,8 @@ namespace mocap {
 // crash never leaves a half-written file. Throws std::runtime_error naming the path.
 void WriteFileAtomic(const std::string& path, const std::string& contents);
 // Same, but lets `write` produce the file at the temporary path (for cv::imwrite and the like).
+// `write` throws with the reason, without the path; the error reads "PATH: cannot write: REASON"
+// plus why the folder takes no files, when that is the cause.
 void WriteFileAtomicWith(const std::string& path,
                          const std::function<void(const std::string& tmp_path)>& write);
 // One line to stderr, whole even when several threads log at once (progress lines).
