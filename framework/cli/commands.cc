@@ -57,6 +57,11 @@ bool Parse(const std::vector<std::string>& args, const po::options_description& 
     return false;
   }
   po::notify(*vm);
+  // A negative thread count would silently mean "all cores".
+  if (vm->count("threads") && (*vm)["threads"].as<int>() < 0) {
+    throw po::error("--threads must be >= 0 (0: all cores), got " +
+                    std::to_string((*vm)["threads"].as<int>()));
+  }
   return true;
 }
 
@@ -83,6 +88,10 @@ int Run(const std::vector<std::string>& args) {
           "Tracks every run of the manifest and writes OUT/summary.json, OUT/<run>/frames.jsonl, "
           "OUT/<run>/run.json and overlay PNGs. Finished runs are not redone."))
     return 0;
+  // Zero frames would track nothing and report an error of 0 mm.
+  if (!vm["max-frames"].defaulted() && max_frames < 1) {
+    throw po::error("--max-frames must be >= 1, got " + std::to_string(max_frames));
+  }
   auto limit = common.LimitThreads();
   auto registry = common.LoadRegistry();
   const Json manifest = LoadManifest(manifest_path, sets);
@@ -172,11 +181,8 @@ int Synth(const std::vector<std::string>& args) {
   auto limit = common.LimitThreads();
   Json config = Json::object();
   if (!config_path.empty()) {
-    try {
-      config = Json::parse(ReadFile(config_path));
-    } catch (const Json::parse_error& e) {
-      throw std::runtime_error(config_path + ": invalid JSON: " + e.what());
-    }
+    config = ParseJson(ReadFile(config_path), config_path);
+    if (!config.is_object()) throw std::runtime_error(config_path + ": must be a JSON object");
   }
   if (frames >= 0) config["frames"] = frames;
   if (cameras >= 0) config["cameras"] = cameras;

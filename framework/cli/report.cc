@@ -27,6 +27,54 @@ std::string SequenceName(const std::string& path) {
   return slash == std::string::npos ? path : path.substr(slash + 1);
 }
 
+// A run's results and where they were read from: results files are edited, truncated and
+// merged by hand, so every value is checked and a bad one is named by file and JSON path.
+struct RunRecord {
+  Json run;
+  std::string file;
+  std::string pointer;  // of the run in `file`: "/runs/3", or "" for a run.json
+
+  [[noreturn]] void Fail(const std::string& key_path, const std::string& what) const {
+    throw std::runtime_error(file + ": " + pointer + key_path + ": " + what);
+  }
+  // The value at "/a/b" inside the run; fails when it is absent.
+  const Json& At(const std::string& key_path) const {
+    const Json* at = &run;
+    size_t begin = 1;
+    while (begin <= key_path.size()) {
+      const size_t end = std::min(key_path.find('/', begin), key_path.size());
+      const std::string key = key_path.substr(begin, end - begin);
+      if (!at->is_object() || !at->contains(key)) Fail(key_path, "missing");
+      at = &(*at)[key];
+      begin = end + 1;
+    }
+    return *at;
+  }
+  double Number(const std::string& key_path) const {
+    const Json& v = At(key_path);
+    if (!v.is_number()) Fail(key_path, "must be a number, got " + v.dump());
+    return v.get<double>();
+  }
+  std::string String(const std::string& key_path) const {
+    const Json& v = At(key_path);
+    if (!v.is_string()) Fail(key_path, "must be a string, got " + v.dump());
+    return v.get<std::string>();
+  }
+  bool Has(const std::string& key) const { return run.contains(key); }
+  std::vector<double> Numbers(const std::string& key_path) const {
+    const Json& v = At(key_path);
+    if (!v.is_array()) Fail(key_path, "must be an array of numbers, got " + v.dump());
+    std::vector<double> out;
+    for (size_t i = 0; i < v.size(); ++i) {
+      if (!v[i].is_number()) {
+        Fail(key_path + "/" + std::to_string(i), "must be a number, got " + v[i].dump());
+      }
+      out.push_back(v[i].get<double>());
+    }
+    return out;
+  }
+};
+
 }  // namespace
 
 int Report(const std::vector<std::string>& args) {
@@ -45,32 +93,38 @@ int Report(const std::vector<std::string>& args) {
           "frames). Writes the grouped table to OUT/report.csv."))
     return 0;
   const std::string path = out + "/summary.json";
-  Json summary;
+  std::string experiment;
+  std::vector<RunRecord> runs;
   if (std::filesystem::exists(path)) {
-    try {
-      summary = Json::parse(ReadFile(path));
-    } catch (const Json::parse_error& e) {
-      throw std::runtime_error(path + ": invalid JSON: " + e.what());
+    const Json summary = ParseJson(ReadFile(path), path);
+    if (!summary.is_object() || !summary.contains("runs") || !summary["runs"].is_array()) {
+      throw std::runtime_error(path + ": no \"runs\" array");
     }
-    if (!summary.contains("runs")) throw std::runtime_error(path + ": no \"runs\" array");
+    experiment = summary.contains("experiment") && summary["experiment"].is_string()
+                     ? summary["experiment"].get<std::string>()
+                     : "?";
+    for (size_t i = 0; i < summary["runs"].size(); ++i) {
+      runs.push_back({summary["runs"][i], path, "/runs/" + std::to_string(i)});
+    }
   } else {
     // An experiment still running (or interrupted): report the runs finished so far.
     if (!std::filesystem::is_directory(out)) throw std::runtime_error(out + ": no such folder");
-    summary = {{"experiment", std::filesystem::path(out).filename().string() + " (partial)"},
-               {"runs", Json::array()}};
+    experiment = std::filesystem::path(out).filename().string() + " (partial)";
     std::vector<std::string> files;
     for (const auto& e : std::filesystem::directory_iterator(out)) {
       if (std::filesystem::exists(e.path() / "run.json"))
         files.push_back((e.path() / "run.json").string());
     }
     std::sort(files.begin(), files.end());
-    for (const auto& f : files) summary["runs"].push_back(Json::parse(ReadFile(f)));
+    for (const auto& f : files) runs.push_back({ParseJson(ReadFile(f), f), f, ""});
     // In grid order, as summary.json has them (runs written before "index" existed go last).
-    std::stable_sort(summary["runs"].begin(), summary["runs"].end(),
-                     [](const Json& a, const Json& b) {
-                       return a.value("index", 1 << 30) < b.value("index", 1 << 30);
-                     });
-    if (summary["runs"].empty())
+    auto index = [](const RunRecord& r) {
+      return r.Has("index") ? r.Number("/index") : static_cast<double>(1 << 30);
+    };
+    std::stable_sort(runs.begin(), runs.end(), [&index](const RunRecord& a, const RunRecord& b) {
+      return index(a) < index(b);
+    });
+    if (runs.empty())
       throw std::runtime_error(out + ": no finished runs (no summary.json, no */run.json)");
   }
   // The configuration without the sequence axis: runs are grouped by (sequence, config).
@@ -82,25 +136,28 @@ int Report(const std::vector<std::string>& args) {
   std::map<std::string, std::map<std::string, Group>> table;  // sequence -> config -> group
   std::map<std::string, Group> overall;
   std::vector<std::string> config_order;
-  for (const auto& r : summary["runs"]) {
-    const std::string seq = SequenceName(r["sequence"].get<std::string>());
-    std::string config = r.value("config", std::string());  // grid labels without the sequence
-    if (config.empty()) config = r["search"].dump();
+  for (const RunRecord& r : runs) {
+    const std::string seq = SequenceName(r.String("/sequence"));
+    // Grid labels without the sequence.
+    std::string config = r.Has("config") ? r.String("/config") : std::string();
+    if (config.empty()) config = r.At("/search").dump();
     if (std::find(config_order.begin(), config_order.end(), config) == config_order.end()) {
       config_order.push_back(config);
     }
+    const double samples = r.Number("/samples_per_frame");
+    const std::vector<double> layers =
+        r.Has("mean_layer_cost") ? r.Numbers("/mean_layer_cost") : std::vector<double>{};
     for (Group* g : {&table[seq][config], &overall[config]}) {
-      g->abs.push_back(r["error_mm"]["mean"]);
-      g->abs_std.push_back(r["error_mm"]["std"]);
-      g->rel.push_back(r["relative_error_mm"]["mean"]);
-      g->rel_std.push_back(r["relative_error_mm"]["std"]);
-      g->secs.push_back(r["seconds_per_frame"]);
-      g->samples = r["samples_per_frame"];
-      g->layers.push_back(r.value("mean_layer_cost", std::vector<double>{}));
+      g->abs.push_back(r.Number("/error_mm/mean"));
+      g->abs_std.push_back(r.Number("/error_mm/std"));
+      g->rel.push_back(r.Number("/relative_error_mm/mean"));
+      g->rel_std.push_back(r.Number("/relative_error_mm/std"));
+      g->secs.push_back(r.Number("/seconds_per_frame"));
+      g->samples = static_cast<long>(samples);
+      g->layers.push_back(layers);
     }
   }
-  std::cout << "experiment " << summary.value("experiment", std::string("?")) << ": "
-            << summary["runs"].size() << " runs\n\n";
+  std::cout << "experiment " << experiment << ": " << runs.size() << " runs\n\n";
   std::cout << "Error per sequence: mean ± std over runs of each run's time-averaged error (mm);\n"
                "'frame std' is the mean over runs of the std over frames.\n\n";
   std::cout << std::left << std::setw(22) << "sequence" << std::setw(22) << "config" << std::right
@@ -142,7 +199,7 @@ int Report(const std::vector<std::string>& args) {
   // The paper's Table 1 shape: a row per sequence and error kind, a column per configuration,
   // each cell the error's mean ± std over frames (averaged over runs when there are several).
   std::cout << "\nTable 1 shape: error (mm), mean ± std over frames";
-  if (summary["runs"].size() > table.size() * config_order.size()) std::cout << " (mean over runs)";
+  if (runs.size() > table.size() * config_order.size()) std::cout << " (mean over runs)";
   std::cout << "; samples per frame:";
   for (const auto& c : config_order) std::cout << " " << c << " " << overall.at(c).samples;
   std::cout << "\n" << std::left << std::setw(26) << "sequence" << std::right;
