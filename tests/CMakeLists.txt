@@ -32,5 +32,6 @@ mocap_add_test(integration_tests SOURCES
   likelihood_conformance_test.cc
   check_test.cc
   end_to_end_test.cc
+  hostile_input_test.cc
   LIBS ${CMAKE_DL_LIBS})
 add_dependencies(integration_tests mocap_plugins ${MOCAP_FIXTURES} mocap)
