@@ -287,8 +287,12 @@ cv::Vec3f FurnitureColor(const Furniture& f, const Eigen::Vector3d& p, int axis)
       // Books: vertical strips of random colour and height per shelf.
       const long long shelf = static_cast<long long>(std::floor((w - w_lo) / 350));
       const long long book = static_cast<long long>(std::floor((s - s_lo) / 45));
-      const uint64_t h = Hash(static_cast<uint64_t>(shelf), static_cast<uint64_t>(book),
-                              static_cast<uint64_t>(f.lo.x() * 7 + f.lo.y()));
+      // Through a signed integer: a negative double cast straight to uint64_t is undefined
+      // (UBSan float-cast-overflow); x86 gave this same two's-complement value, so sequences
+      // are unchanged.
+      const uint64_t h =
+          Hash(static_cast<uint64_t>(shelf), static_cast<uint64_t>(book),
+               static_cast<uint64_t>(static_cast<long long>(f.lo.x() * 7 + f.lo.y())));
       const double top = 120 + 200 * HashUnit(h);
       if (std::fmod(w - w_lo, 350) > top) return f.color * 0.3f;
       return Hsv(HashUnit(h + 1), 0.3 + 0.5 * HashUnit(h + 2), 0.3 + 0.6 * HashUnit(h + 3));
