@@ -14,6 +14,31 @@ set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 option(MOCAP_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(MOCAP_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(MOCAP_FUZZ "Build the libFuzzer targets of tests/fuzz (clang; implies MOCAP_SANITIZE)" OFF)
+
+# Sanitizers on every target of the tree (framework libraries, plugins, tests, fuzzers), compiled
+# and linked alike: the plugins are shared libraries dlopen()ed by Boost.DLL, and their
+# instrumentation resolves against the runtime linked statically into the executable.
+# float-cast-overflow is in clang's "undefined" group already (not in older GCC's); named
+# anyway so that the check is there whichever compiler builds.
+if(MOCAP_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "MOCAP_FUZZ needs clang (libFuzzer), not ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  set(MOCAP_SANITIZE ON CACHE BOOL "" FORCE)
+endif()
+if(MOCAP_SANITIZE)
+  set(mocap_sanitizer_flags -fsanitize=address,undefined -fsanitize=float-cast-overflow
+      -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  if(MOCAP_FUZZ)
+    # Coverage for the fuzzers in every library they reach; libFuzzer itself is linked only
+    # into the fuzz targets (tests/fuzz).
+    list(APPEND mocap_sanitizer_flags -fsanitize=fuzzer-no-link)
+  endif()
+  add_compile_options(${mocap_sanitizer_flags})
+  add_link_options(${mocap_sanitizer_flags})
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
@@ -51,6 +76,9 @@ add_subdirectory(framework)
 add_subdirectory(plugins)
 if(MOCAP_BUILD_TESTS)
   add_subdirectory(tests)
+endif()
+if(MOCAP_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 # The SDK's CMake package: mocapConfig.cmake, its version file, the exported targets and
