@@ -4,12 +4,16 @@
 #   bash setup.sh test         install what is missing, build, run the whole test suite (ctest) and
 #                              build and run the out-of-tree example against an installed SDK
 #   bash setup.sh build        install and build only
+#   bash setup.sh sanitize     install clang too, build everything with ASan+UBSan in build-asan,
+#                              run the whole test suite under it and each fuzz target for 20 s
 set -euo pipefail
 cd "$(dirname "$0")"
 
 PACKAGES=(build-essential cmake git pkg-config libeigen3-dev libopencv-dev libboost-dev
           libboost-program-options-dev libboost-filesystem-dev nlohmann-json3-dev libceres-dev
           libgtest-dev libbenchmark-dev libtbb-dev libassimp-dev assimp-testmodels clang-format)
+# The sanitizer build and the fuzzers: clang with its sanitizer and libFuzzer runtimes.
+[ "${1:-}" = sanitize ] && PACKAGES+=(clang libclang-rt-14-dev)
 
 install_missing() {
   local missing=()
@@ -31,9 +35,24 @@ build() {
   echo "setup: built build/bin/mocap and build/plugins/ (log: build.log)"
 }
 
+# ASan+UBSan (and the fuzzers' coverage) on every library, plugin and test: a build of its own.
+sanitize() {
+  local launcher=()
+  command -v ccache > /dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+  cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++ \
+    -DMOCAP_FUZZ=ON "${launcher[@]}" > build-asan.log 2>&1 || { cat build-asan.log; exit 1; }
+  cmake --build build-asan -j2 >> build-asan.log 2>&1 || { tail -n 60 build-asan.log; exit 1; }
+  echo "setup: built build-asan/ (log: build-asan.log)"
+  # The first error stops the process with a stack; leaks are errors (LeakSanitizer at exit).
+  export ASAN_OPTIONS=detect_leaks=1:halt_on_error=1:strict_init_order=1
+  export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
+  ctest --test-dir build-asan --output-on-failure -j2 --timeout 1800
+  bash tests/fuzz/run.sh 20
+}
+
 mode="${1:-quickstart}"
 install_missing
-build
+[ "$mode" = sanitize ] || build
 case "$mode" in
   quickstart) build/bin/mocap run experiments/quickstart.json ;;
   test)
@@ -46,5 +65,6 @@ case "$mode" in
     # of a few tests should not pay for.
     bash examples/build_and_run.sh build ;;
   build) ;;
-  *) echo "usage: bash setup.sh [quickstart|test|build]" >&2; exit 2 ;;
+  sanitize) sanitize ;;
+  *) echo "usage: bash setup.sh [quickstart|test|build|sanitize]" >&2; exit 2 ;;
 esac
