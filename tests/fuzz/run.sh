@@ -60,7 +60,7 @@ for t in "${targets[@]}"; do
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$dir/log" | tail -n 1)
   rate=$(sed -n 's/^stat::average_exec_per_sec: *//p' "$dir/log" | tail -n 1)
   files=$(find "$dir/corpus" -type f | wc -l)
-  kb=$(du -sk "$dir/corpus" | cut -f1)
+  kb=$(du -sk --apparent-size "$dir/corpus" | cut -f1)
   if [ "$rc" -eq 0 ]; then
     result=ok
   else
