@@ -76,9 +76,7 @@ add_subdirectory(framework)
 add_subdirectory(plugins)
 if(MOCAP_BUILD_TESTS)
   add_subdirectory(tests)
-endif()
-if(MOCAP_FUZZ)
-  add_subdirectory(tests/fuzz)
+  add_subdirectory(tests/fuzz)  # libFuzzer targets with MOCAP_FUZZ, corpus replays always
 endif()
 
 # The SDK's CMake package: mocapConfig.cmake, its version file, the exported targets and

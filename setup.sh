@@ -39,7 +39,8 @@ build() {
 sanitize() {
   local launcher=()
   command -v ccache > /dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
-  cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++ \
+  cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
+    -DCMAKE_CXX_FLAGS_RELEASE="-O1 -gline-tables-only -DNDEBUG" \
     -DMOCAP_FUZZ=ON "${launcher[@]}" > build-asan.log 2>&1 || { cat build-asan.log; exit 1; }
   cmake --build build-asan -j2 >> build-asan.log 2>&1 || { tail -n 60 build-asan.log; exit 1; }
   echo "setup: built build-asan/ (log: build-asan.log)"

@@ -2,6 +2,7 @@
 
 #include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <sstream>
 #include <stdexcept>
 #include <vector>
@@ -149,6 +150,23 @@ long long ArrayIndex(const std::string& token) {
     if (!std::isdigit(static_cast<unsigned char>(c))) return -1;
   }
   return std::stoll(token);
+}
+
+// `s` with control bytes and bytes >= 0x7f as \xNN, for error messages about raw user text (a
+// NUL would end the message).
+std::string Printable(const std::string& s) {
+  std::string out;
+  for (const char ch : s.substr(0, 200)) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c >= 0x20 && c < 0x7f) {
+      out += ch;
+    } else {
+      char buf[8];
+      std::snprintf(buf, sizeof(buf), "\\x%02x", c);
+      out += buf;
+    }
+  }
+  return s.size() > 200 ? out + "..." : out;
 }
 
 std::string Holding(const Json& j) {
@@ -358,15 +376,26 @@ void ConfigReader::Finish() const {
 void ApplyOverride(Json* document, const std::string& assignment) {
   const size_t eq = assignment.find('=');
   if (eq == std::string::npos || assignment.empty() || assignment[0] != '/') {
-    throw ConfigError(assignment, "--set expects /json/pointer=value");
+    throw ConfigError(Printable(assignment), "--set expects /json/pointer=value");
   }
   const std::string pointer = assignment.substr(0, eq);
   const std::string text = assignment.substr(eq + 1);
+  try {
+    (void)Json(pointer).dump();  // keys end up in run.json, which holds UTF-8 text only
+  } catch (const Json::exception&) {
+    throw ConfigError(Printable(pointer), "--set: the pointer is not valid UTF-8 text");
+  }
   Json value;
   try {
     value = ParseJson(text, "--set value");
   } catch (const JsonSyntaxError&) {
     value = text;  // not JSON: a bare word is a string
+    // ... which must be text that run.json and provenance records can hold.
+    try {
+      (void)value.dump();
+    } catch (const Json::exception&) {
+      throw ConfigError(pointer, "--set value " + Printable(text) + " is not valid UTF-8 text");
+    }
   } catch (const std::exception& e) {
     // JSON, but too deep, with duplicate keys or an overflowing number: not a string either.
     throw ConfigError(pointer, e.what());

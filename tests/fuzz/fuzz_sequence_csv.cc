@@ -28,6 +28,11 @@ std::string MakeSequence() {
   mocap::Camera camera;
   camera.width = header.width;
   camera.height = header.height;
+  // A calibration the reader accepts: principal point at the centre, the world origin 3 m in
+  // front (endpoints near the origin are in view; others are refused as out of view).
+  camera.fc = {8, 8};
+  camera.cc = {4, 3};
+  camera.T = {0, 0, 3000};
   mocap::SequenceWriter writer(dir, header, {camera});
   const cv::Mat image(header.height, header.width, CV_8UC3, cv::Scalar(40, 80, 120));
   writer.WriteBackground(0, image);

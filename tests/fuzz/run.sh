@@ -30,7 +30,8 @@ out="${MOCAP_FUZZ_OUT:-$build/fuzz-out}"
 if [ ! -f "$build/CMakeCache.txt" ]; then
   launcher=()
   command -v ccache > /dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
-  cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++ \
+  cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
+    -DCMAKE_CXX_FLAGS_RELEASE="-O1 -gline-tables-only -DNDEBUG" \
     -DMOCAP_FUZZ=ON "${launcher[@]}" > "$build.log" 2>&1 || { cat "$build.log"; exit 1; }
 fi
 cmake --build "$build" -j2 --target mocap_fuzzers >> "$build.log" 2>&1 ||
