@@ -91,9 +91,9 @@ void Synthesize(const BodyModel& model, const SynthOptions& options, const std::
 // Synthesize into a private sibling folder of `out_dir` (".NAME.partial<PID>"; those of dead
 // processes are removed first) and rename it into place when complete, replacing the sequence
 // there only when it is one of ours (empty, or with synth_request.json; std::runtime_error for a
-// file, a user's folder, or the current folder): no reader (another process needing the same dataset,
-// parallel tests) ever sees a half-written sequence, and an interrupted synthesis leaves nothing.
-// `finish(folder)` (may be empty) adds files to the private folder before the rename. When
+// file, a user's folder, or the current folder): no reader (another process needing the same
+// dataset, parallel tests) ever sees a half-written sequence, and an interrupted synthesis leaves
+// nothing. `finish(folder)` (may be empty) adds files to the private folder before the rename. When
 // `made_meanwhile()` (may be empty) says another process completed `out_dir` in the meantime, the
 // private copy is discarded. Throws std::runtime_error naming `out_dir` if the rename fails.
 void SynthesizeInPlace(const BodyModel& model, const SynthOptions& options,
