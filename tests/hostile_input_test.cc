@@ -29,15 +29,7 @@ namespace fs = std::filesystem;
 const std::string kMocap = std::string(MOCAP_BINARY_DIR) + "/bin/mocap";
 const std::string kPlugins = std::string(" --plugin-dir ") + MOCAP_PLUGIN_DIR;
 
-// The message of whatever `f` throws ("" when it throws nothing).
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::ErrorOf;
 
 // Expects `f` to throw a std::runtime_error (ConfigError is one) whose one-line message contains
 // every part and no library text.

@@ -11,14 +11,7 @@
 namespace mocap {
 namespace {
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::ErrorOf;
 
 // The library file that defines the dynamic type of a polymorphic object: dladdr on its vtable
 // (Itanium ABI: the vptr is the object's first word for single inheritance). "" if unknown.

@@ -3,6 +3,7 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -13,6 +14,16 @@
 #include "mocap/synth.h"
 
 namespace mocap::testing {
+
+// The message of whatever `f` throws ("" when it throws nothing).
+inline std::string ErrorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
 
 // The registry over the build tree's plugins.
 inline std::unique_ptr<PluginRegistry> BuildTreeRegistry() {

@@ -6,6 +6,7 @@
 
 #include "mocap/io.h"
 #include "mocap/render.h"
+#include "mocap/sequence.h"
 
 namespace mocap {
 
@@ -62,15 +63,7 @@ void WriteOverlay(const std::string& path, const SequenceReader& seq, int frame,
     tiles[i].copyTo(canvas(cv::Rect((i % cols) * tiles[0].cols, (i / cols) * tiles[0].rows,
                                     tiles[0].cols, tiles[0].rows)));
   }
-  WriteFileAtomicWith(path, [&](const std::string& tmp) {
-    bool written = false;
-    try {
-      written = cv::imwrite(tmp, canvas);
-    } catch (const cv::Exception& e) {
-      throw std::runtime_error("cv::imwrite: " + e.err);  // e.what() spans lines
-    }
-    if (!written) throw std::runtime_error("cv::imwrite returned false");
-  });
+  WriteImageFile(path, canvas);
 }
 
 }  // namespace mocap

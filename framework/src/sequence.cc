@@ -330,6 +330,8 @@ void CheckImageToWrite(const std::string& path, const cv::Mat& bgr, int width, i
   }
 }
 
+}  // namespace
+
 void WriteImageFile(const std::string& path, const cv::Mat& bgr) {
   WriteFileAtomicWith(path, [&bgr](const std::string& tmp) {
     bool written = false;
@@ -341,8 +343,6 @@ void WriteImageFile(const std::string& path, const cv::Mat& bgr) {
     if (!written) throw std::runtime_error("cv::imwrite returned false");
   });
 }
-
-}  // namespace
 
 // ---- SequenceReader -------------------------------------------------------------------------
 

@@ -93,4 +93,8 @@ class SequenceWriter {
   std::vector<State> states_;
 };
 
+// Writes an image (PNG, JPEG, ... by the extension) through a temporary file and a rename; throws
+// std::runtime_error naming `path` once and why (cv::imwrite's error or its refusal).
+void WriteImageFile(const std::string& path, const cv::Mat& bgr);
+
 }  // namespace mocap
