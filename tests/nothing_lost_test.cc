@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <sstream>
 #include <thread>
 
 #include "mocap/config.h"
@@ -293,6 +294,43 @@ TEST_F(NothingLost, StalePrivateFoldersOfKilledProcessesAreCleaned) {
       Mocap("run -q " + manifest + " --out " + dir + "/out --max-frames 1", dir + "/log");
   ASSERT_EQ(r.status, 0) << r.log;
   EXPECT_TRUE(Leftovers(dir + "/out").empty());
+}
+
+// A true pelvis marked absent (nan) in one frame: that frame has no relative error, and the run's
+// relative error is the mean over the other frames (it was null for the whole run), which
+// `mocap report` reads.
+TEST_F(NothingLost, AbsentPelvisLeavesOnlyThatFrameOutOfTheRelativeError) {
+  const std::string dir = testing::FreshDir("lost_nan_pelvis");
+  fs::copy(SmallSequence(), dir + "/seq", fs::copy_options::recursive);
+  fs::remove(dir + "/seq/synth_request.json");
+  const std::string csv = dir + "/seq/ground_truth/endpoints.csv";
+  std::vector<std::string> lines;
+  {
+    std::ifstream in(csv);
+    for (std::string l; std::getline(in, l);) lines.push_back(l);
+  }
+  // Line 3 is frame 1; columns x1,y1,z1 (after the frame column) are the pelvis (kTorsoDistal).
+  std::vector<std::string> cells;
+  std::stringstream row(lines[2]);
+  for (std::string c; std::getline(row, c, ',');) cells.push_back(c);
+  for (int i = 4; i <= 6; ++i) cells[i] = "nan";
+  lines[2].clear();
+  for (size_t i = 0; i < cells.size(); ++i) lines[2] += (i ? "," : "") + cells[i];
+  std::string text;
+  for (const auto& l : lines) text += l + "\n";
+  WriteFileAtomic(csv, text);
+  Json m = Grid(1);
+  m.erase("grid");
+  m["dataset"] = {{"path", dir + "/seq"}};
+  const Outcome o =
+      Mocap("run -q " + Write(dir + "/m.json", m) + " --out " + dir + "/out", dir + "/log");
+  ASSERT_EQ(o.status, 0) << o.log;
+  const Json run = Json::parse(ReadFile(dir + "/out/summary.json"))["runs"][0];
+  EXPECT_TRUE(run["relative_error_mm"]["mean"].is_number()) << run.dump();
+  EXPECT_EQ(run["relative_error_mm"]["frames"], 2);
+  EXPECT_EQ(run["error_mm"]["frames"], 3);
+  EXPECT_EQ(testing::Shell(kMocap + " report " + dir + "/out", dir + "/log"), 0)
+      << ReadFile(dir + "/log");
 }
 
 // ---- Concurrency and faults ---------------------------------------------------------------------

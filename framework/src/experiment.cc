@@ -144,24 +144,25 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   WriteFileAtomic(run_dir + "/frames.jsonl", lines.str());
   const ErrorStats abs = Summarize(errors), rel = Summarize(rel_errors);
   for (double& v : layer_sum) v /= count;
-  Json summary = {{"name", run.name},
-                  {"config", run.config},
-                  {"repeat", run.repeat},
-                  {"index", run.index},
-                  {"sequence", seq_dir},
-                  {"model", m["model"]["type"]},
-                  {"likelihood", m["likelihood"]["type"]},
-                  {"search", tracker.stage_types()},
-                  {"samples_per_frame", tracker.samples_per_frame()},
-                  {"seed", run.seed},
-                  {"first_frame", first},
-                  {"frames", count},
-                  {"error_mm", {{"mean", abs.mean}, {"std", abs.std}, {"max", abs.max}}},
-                  {"relative_error_mm", {{"mean", rel.mean}, {"std", rel.std}}},
-                  {"seconds_per_frame", seconds / count},
-                  {"likelihood_evaluations", evaluations},
-                  {"mean_layer_cost", layer_sum},
-                  {"manifest", m}};
+  Json summary = {
+      {"name", run.name},
+      {"config", run.config},
+      {"repeat", run.repeat},
+      {"index", run.index},
+      {"sequence", seq_dir},
+      {"model", m["model"]["type"]},
+      {"likelihood", m["likelihood"]["type"]},
+      {"search", tracker.stage_types()},
+      {"samples_per_frame", tracker.samples_per_frame()},
+      {"seed", run.seed},
+      {"first_frame", first},
+      {"frames", count},
+      {"error_mm", {{"mean", abs.mean}, {"std", abs.std}, {"max", abs.max}, {"frames", abs.count}}},
+      {"relative_error_mm", {{"mean", rel.mean}, {"std", rel.std}, {"frames", rel.count}}},
+      {"seconds_per_frame", seconds / count},
+      {"likelihood_evaluations", evaluations},
+      {"mean_layer_cost", layer_sum},
+      {"manifest", m}};
   // run.json last: with a whole frames.jsonl beside it, it marks the run complete (a resumed
   // grid skips it, see InspectPrevious).
   WriteFileAtomic(run_dir + "/run.json", summary.dump(2));

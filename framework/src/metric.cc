@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace mocap {
 namespace {
@@ -81,9 +82,17 @@ Endpoints EndpointRegistration::Apply(const State& x) const {
   return out;
 }
 
-ErrorStats Summarize(const std::vector<double>& v) {
+ErrorStats Summarize(const std::vector<double>& values) {
+  std::vector<double> v;
+  for (double x : values) {
+    if (std::isfinite(x)) v.push_back(x);
+  }
   ErrorStats s;
-  if (v.empty()) return s;
+  s.count = static_cast<int>(v.size());
+  if (v.empty()) {
+    s.mean = s.std = s.max = std::numeric_limits<double>::quiet_NaN();
+    return s;
+  }
   for (double x : v) s.mean += x;
   s.mean /= v.size();
   for (double x : v) s.std += (x - s.mean) * (x - s.mean);

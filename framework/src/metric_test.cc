@@ -55,5 +55,17 @@ TEST(ErrorStats, MeanStdMax) {
   EXPECT_DOUBLE_EQ(s.max, 40);
 }
 
+// A frame whose error cannot be computed (its true pelvis absent: NaN relative error) is left
+// out of the run's figures instead of making them NaN (null in summary.json).
+TEST(ErrorStats, FramesWithoutAnErrorAreLeftOutAndCounted) {
+  const ErrorStats s = Summarize({10, std::nan(""), 30});
+  EXPECT_DOUBLE_EQ(s.mean, 20);
+  EXPECT_DOUBLE_EQ(s.max, 30);
+  EXPECT_EQ(s.count, 2);
+  const ErrorStats none = Summarize({std::nan("")});
+  EXPECT_EQ(none.count, 0);
+  EXPECT_TRUE(std::isnan(none.mean));
+}
+
 }  // namespace
 }  // namespace mocap

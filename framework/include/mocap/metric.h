@@ -32,8 +32,13 @@ class EndpointRegistration {
   Eigen::Matrix<double, 3, kNumEndpoints> local_;
 };
 
+// Mean, standard deviation and maximum over the finite values: a frame whose error cannot be
+// computed (NaN, e.g. its true pelvis is absent for the relative error) is left out, not allowed
+// to make the whole run's figure NaN. `count` is the number of values summarized; with none,
+// mean, std and max are NaN.
 struct ErrorStats {
   double mean = 0, std = 0, max = 0;
+  int count = 0;
 };
 ErrorStats Summarize(const std::vector<double>& values);
 
