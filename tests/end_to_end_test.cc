@@ -188,7 +188,9 @@ TEST_F(EndToEnd, BadInputGivesOneClearErrorAndNoOutput) {
   expect_error(dir + "/missing.json", "missing.json: cannot read manifest");
   Json wrong_type = TinyManifest(Data());
   wrong_type["search"][0]["options"]["particles"] = "many";
-  expect_error(WriteManifest(dir, wrong_type), "/search/0/options/particles: must be an integer");
+  // A JSON path comes with the manifest it is in.
+  expect_error(WriteManifest(dir, wrong_type),
+               "manifest.json: /search/0/options/particles: must be an integer");
   Json unknown = TinyManifest(Data());
   unknown["likelihood"]["type"] = "nope";
   expect_error(WriteManifest(dir, unknown), "/likelihood/type: unknown likelihood plugin \"nope\"");

@@ -97,13 +97,19 @@ int Run(const std::vector<std::string>& args) {
   }
   auto limit = common.LimitThreads();
   auto registry = common.LoadRegistry();
-  const Json manifest = LoadManifest(manifest_path, sets);
   ExperimentOptions options;
   options.out_dir = out;
   options.quiet = quiet;
   options.max_frames = max_frames;
   options.wait = wait;
-  const Json summary = RunExperiment(manifest, *registry, options);
+  Json manifest, summary;
+  try {
+    manifest = LoadManifest(manifest_path, sets);
+    summary = RunExperiment(manifest, *registry, options);
+  } catch (const ConfigError& e) {
+    // A JSON path means little without the file it is in (`check` prints it the same way).
+    throw std::runtime_error(manifest_path + ": " + e.what());
+  }
   const std::string dir = OutputDir(manifest, options);
   // A short table of what was run.
   std::cout << std::left << std::setw(28) << "run" << std::right << std::setw(8) << "frames"
