@@ -25,6 +25,7 @@ set(MOCAP_CORE_SOURCES
   src/skeleton.cc
 )
 set(MOCAP_VISION_SOURCES
+  src/chamfer.cc
   src/decomposed_likelihood.cc
   src/edge_prior.cc
   src/observation.cc

@@ -226,6 +226,15 @@ RenderBuffers RasterizeMesh(const Mesh& mesh, const Camera& camera, const Raster
 
 std::vector<Fragment> SynthesizeContourFragments(const Mesh& mesh, const Camera& camera,
                                                  const ContourOptions& options) {
+  ContourScratch scratch;
+  std::vector<Fragment> fragments;
+  SynthesizeContourFragments(mesh, camera, options, &scratch, &fragments);
+  return fragments;
+}
+
+void SynthesizeContourFragments(const Mesh& mesh, const Camera& camera,
+                                const ContourOptions& options, ContourScratch* scratch,
+                                std::vector<Fragment>* out) {
   if (!(options.spacing_px > 0) || !std::isfinite(options.spacing_px)) {
     throw std::invalid_argument("SynthesizeContourFragments: spacing_px must be > 0");
   }
@@ -243,7 +252,8 @@ std::vector<Fragment> SynthesizeContourFragments(const Mesh& mesh, const Camera&
   // Facing of every face, once: the sign of n . (v - c) does not depend on which vertex v of
   // the (planar) face is used. Float is plenty for a sign at body-to-camera distances.
   const Eigen::Vector3f centre = camera.Center().cast<float>();
-  std::vector<uint8_t> back_facing(mesh.triangles.size());
+  std::vector<uint8_t>& back_facing = scratch->back_facing;
+  back_facing.resize(mesh.triangles.size());
   for (size_t f = 0; f < mesh.triangles.size(); ++f) {
     const Eigen::Vector3i& tri = mesh.triangles[f];
     const Eigen::Vector3f& v0 = mesh.vertices[tri[0]];
@@ -251,8 +261,8 @@ std::vector<Fragment> SynthesizeContourFragments(const Mesh& mesh, const Camera&
     back_facing[f] = n.dot(v0 - centre) > 0.f;
   }
 
-  std::vector<int> contour_edges;
-  contour_edges.reserve(mesh.edges.size() / 8 + 16);
+  std::vector<int>& contour_edges = scratch->contour_edges;
+  contour_edges.clear();
   for (size_t i = 0; i < mesh.edges.size(); ++i) {
     const Mesh::Edge& e = mesh.edges[i];
     if (e.face1 < 0 || back_facing[e.face0] != back_facing[e.face1]) {
@@ -262,9 +272,11 @@ std::vector<Fragment> SynthesizeContourFragments(const Mesh& mesh, const Camera&
 
   // The z-buffer needs every vertex; without it only the contour vertices (a small fraction)
   // are projected, lazily.
-  std::vector<ProjectedVertex> pv(mesh.vertices.size());
-  std::vector<uint8_t> projected;
-  cv::Mat zbuffer;
+  std::vector<ProjectedVertex>& pv = scratch->pv;
+  pv.resize(mesh.vertices.size());
+  std::vector<uint8_t>& projected = scratch->projected;
+  projected.clear();
+  cv::Mat& zbuffer = scratch->zbuffer;
   const int zs = options.zbuffer_scale_down;
   if (options.occlusion_test) {
     for (size_t i = 0; i < pv.size(); ++i) pv[i] = ProjectVertex(camera, mesh.vertices[i]);
@@ -314,8 +326,8 @@ std::vector<Fragment> SynthesizeContourFragments(const Mesh& mesh, const Camera&
     return false;
   };
 
-  std::vector<Fragment> fragments;
-  fragments.reserve(contour_edges.size() * 2);
+  std::vector<Fragment>& fragments = *out;
+  fragments.clear();
   const double xmin = -0.5, xmax = camera.width - 0.5;
   const double ymin = -0.5, ymax = camera.height - 0.5;
   const bool occlusion_test = options.occlusion_test && zrows > 0 && zcols > 0;
@@ -362,7 +374,6 @@ std::vector<Fragment> SynthesizeContourFragments(const Mesh& mesh, const Camera&
       fragments.push_back(fragment);
     }
   }
-  return fragments;
 }
 
 }  // namespace mocap

@@ -2,6 +2,7 @@
 // the synthesis of the model's oriented edge fragments Pi^c(X) (docs/method.md §3, "Model set").
 #pragma once
 
+#include <cstdint>
 #include <opencv2/core.hpp>
 #include <vector>
 
@@ -102,5 +103,19 @@ struct ContourOptions {
 // Deterministic; thread-safe (no shared state).
 std::vector<Fragment> SynthesizeContourFragments(const Mesh& mesh, const Camera& camera,
                                                  const ContourOptions& options);
+
+// Working memory of SynthesizeContourFragments, kept between poses so that the per-pose path
+// allocates nothing once the sizes have been seen (one per thread).
+struct ContourScratch {
+  std::vector<uint8_t> back_facing;     // per face
+  std::vector<int> contour_edges;       // indices into mesh.edges
+  std::vector<ProjectedVertex> pv;      // per vertex
+  std::vector<uint8_t> projected;       // per vertex, without the occlusion test
+  cv::Mat zbuffer;                      // CV_32F, (height / s) x (width / s)
+};
+// The same fragments, into `*out` (cleared first), with `scratch`'s buffers.
+void SynthesizeContourFragments(const Mesh& mesh, const Camera& camera,
+                                const ContourOptions& options, ContourScratch* scratch,
+                                std::vector<Fragment>* out);
 
 }  // namespace mocap

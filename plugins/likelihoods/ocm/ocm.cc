@@ -16,6 +16,7 @@
 #include <cmath>
 #include <limits>
 
+#include "mocap/chamfer.h"
 #include "mocap/decomposed_likelihood.h"
 #include "mocap/edge_prior.h"
 #include "mocap/observation.h"
@@ -65,55 +66,6 @@ OcmOptions ReadOptions(const ConfigNode& node) {
   return o;
 }
 
-// Model fragments bucketed into square cells of `cell` px for the nearest-neighbour search of
-// the observation->model term (docs/method.md §3: 3x3 neighbourhood, tau if nothing is found).
-struct FragmentGrid {
-  float cell = 30.f;
-  int cols = 0, rows = 0;
-  std::vector<int> start;        // cols*rows+1 prefix offsets
-  std::vector<Fragment> sorted;  // fragments ordered by cell
-  std::vector<int> cell_of;
-
-  void Build(const std::vector<Fragment>& frags, int width, int height, float cell_px) {
-    cell = cell_px;
-    cols = static_cast<int>(std::ceil(width / cell)) + 1;
-    rows = static_cast<int>(std::ceil(height / cell)) + 1;
-    start.assign(cols * rows + 1, 0);
-    cell_of.resize(frags.size());
-    for (size_t k = 0; k < frags.size(); ++k) {
-      const int cx = std::clamp(static_cast<int>(frags[k].x / cell), 0, cols - 1);
-      const int cy = std::clamp(static_cast<int>(frags[k].y / cell), 0, rows - 1);
-      cell_of[k] = cy * cols + cx;
-      ++start[cell_of[k] + 1];
-    }
-    for (int i = 0; i < cols * rows; ++i) start[i + 1] += start[i];
-    sorted.resize(frags.size());
-    std::vector<int> fill(start.begin(), start.end() - 1);
-    for (size_t k = 0; k < frags.size(); ++k) sorted[fill[cell_of[k]]++] = frags[k];
-  }
-
-  // min over the 3x3 neighbourhood of d_P(o, pi); `tau` when the neighbourhood is empty.
-  float Nearest(const Fragment& o, float lambda, float tau) const {
-    const int cx = std::clamp(static_cast<int>(o.x / cell), 0, cols - 1);
-    const int cy = std::clamp(static_cast<int>(o.y / cell), 0, rows - 1);
-    float best = std::numeric_limits<float>::max();
-    for (int y = std::max(0, cy - 1); y <= std::min(rows - 1, cy + 1); ++y) {
-      for (int x = std::max(0, cx - 1); x <= std::min(cols - 1, cx + 1); ++x) {
-        const int c = y * cols + x;
-        for (int k = start[c]; k < start[c + 1]; ++k) {
-          const Fragment& p = sorted[k];
-          const float dx = o.x - p.x, dy = o.y - p.y;
-          float dt = std::fabs(o.theta - p.theta);
-          dt = std::min(dt, static_cast<float>(M_PI) - dt);
-          const float d = std::sqrt(dx * dx + dy * dy) + lambda * dt;
-          best = std::min(best, d);
-        }
-      }
-    }
-    return std::min(best, tau);
-  }
-};
-
 class OcmLikelihood final : public DecomposedLikelihood {
  public:
   explicit OcmLikelihood(const ConfigNode& node) : OcmLikelihood(ReadOptions(node)) {}
@@ -128,7 +80,9 @@ class OcmLikelihood final : public DecomposedLikelihood {
     DirectionalDistanceTransform dt;
   };
   struct OcmScratch : Scratch {
-    FragmentGrid grid;
+    ContourScratch contour;
+    std::vector<Fragment> pi;  // Pi^c(X) of the pose and camera being evaluated
+    ModelFragmentIndex index;
     std::vector<float> d_obs, d_mod;
     // Per-camera accumulators of the decomposition, reused across poses.
     std::vector<double> mod_sum;
@@ -170,20 +124,21 @@ class OcmLikelihood final : public DecomposedLikelihood {
     const float lambda = static_cast<float>(options_.Lambda());
     const double sigma = options_.sigma;
     const int L = num_links();
-    const std::vector<Fragment> pi = SynthesizeContourFragments(s->mesh, camera, options_.contour);
+    SynthesizeContourFragments(s->mesh, camera, options_.contour, &s->contour, &s->pi);
+    const std::vector<Fragment>& pi = s->pi;
     const int no = static_cast<int>(v.fragments.size());
     const int nm = static_cast<int>(pi.size());
     if (nm == 0 || no == 0) {  // nothing to match: the worst cost, rho -> 1 on both terms
       if (link_cost) std::fill(link_cost, link_cost + L, 2.0);
       return 2.0;
     }
-    s->grid.Build(pi, camera.width, camera.height, tau);
+    s->index.Build(pi, tau);
     s->d_obs.resize(no);
     s->d_mod.resize(nm);
+    s->index.NearestAll(v.fragments, lambda, s->d_obs.data());
     double sum_obs = 0, sum_mod = 0;
     for (int i = 0; i < no; ++i) {
-      s->d_obs[i] =
-          static_cast<float>(GemanMcClure(s->grid.Nearest(v.fragments[i], lambda, tau), sigma));
+      s->d_obs[i] = static_cast<float>(GemanMcClure(s->d_obs[i], sigma));
       sum_obs += s->d_obs[i];
     }
     for (int k = 0; k < nm; ++k) {
