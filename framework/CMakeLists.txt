@@ -130,6 +130,7 @@ if(MOCAP_BUILD_TESTS)
   mocap_add_test(framework_tests SOURCES
     src/bvh_test.cc
     src/camera_test.cc
+    src/chamfer_test.cc
     src/config_test.cc
     src/edge_prior_test.cc
     src/experiment_test.cc

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <opencv2/core/hal/intrin.hpp>
 
 namespace mocap {
 namespace {
@@ -14,7 +15,8 @@ namespace {
 constexpr float kPiF = static_cast<float>(M_PI);
 
 // Side of a grid cell, px. Model fragments lie every ~2 px along contours; the nearest one to an
-// observed fragment on a tracked body is a few px away, found within the first one or two rings.
+// observed fragment on a tracked body is a few px away, inside the 3x3 block of cells around it
+// for two thirds of the queries (measured on cone and mesh bodies: 4, 6 and 10 px were slower).
 constexpr float kCellPx = 8.f;
 
 // d_P in float, the expression the search and the brute force share (bit-identical minima).
@@ -67,14 +69,47 @@ void ModelFragmentIndex::Build(const std::vector<Fragment>& model, float tau) {
   }
 }
 
+// min(best, d_P(o, pi_k)) over k in [k0, k1). Four pairs at a time without branches: the same IEEE
+// operations in every lane as PairDistance (sqrt, min and abs are exact), so the same bits.
+float ModelFragmentIndex::ScanRange(const Fragment& o, float lambda, int k0, int k1,
+                                    float best) const {
+  const float* xs = sorted_x_.data();
+  const float* ys = sorted_y_.data();
+  const float* ts = sorted_theta_.data();
+  int k = k0;
+#if CV_SIMD128
+  if (k1 - k0 >= 4) {
+    const cv::v_float32x4 ox = cv::v_setall_f32(o.x), oy = cv::v_setall_f32(o.y);
+    const cv::v_float32x4 ot = cv::v_setall_f32(o.theta), pi = cv::v_setall_f32(kPiF);
+    const cv::v_float32x4 lam = cv::v_setall_f32(lambda);
+    cv::v_float32x4 vbest = cv::v_setall_f32(best);
+    for (; k + 4 <= k1; k += 4) {
+      const cv::v_float32x4 dx = ox - cv::v_load(xs + k), dy = oy - cv::v_load(ys + k);
+      cv::v_float32x4 dt = cv::v_abs(ot - cv::v_load(ts + k));
+      dt = cv::v_min(dt, pi - dt);
+      const cv::v_float32x4 d = cv::v_sqrt(dx * dx + dy * dy) + lam * dt;
+      vbest = cv::v_min(d, vbest);  // minps returns its second operand for a NaN d, as std::min
+    }
+    best = cv::v_reduce_min(vbest);
+  }
+#endif
+  for (; k < k1; ++k) {
+    best = std::min(best, PairDistance(o.x, o.y, o.theta, xs[k], ys[k], ts[k], lambda));
+  }
+  return best;
+}
+
 float ModelFragmentIndex::Nearest(const Fragment& o, float lambda) const {
-  if (cols_ == 0) return tau_;
+  // A non-finite query is at no finite distance (what the brute force's std::min gives too).
+  if (cols_ == 0 || !std::isfinite(o.x) || !std::isfinite(o.y) || !std::isfinite(o.theta)) {
+    return tau_;
+  }
   const float inv = 1.f / cell_;
   const float fx = (o.x - x0_) * inv, fy = (o.y - y0_) * inv;
   // Farther than tau from the grid's box along one axis: every fragment is at >= tau.
   const float out_x = std::max({0.f, -fx, fx - cols_}) * cell_;
   const float out_y = std::max({0.f, -fy, fy - rows_}) * cell_;
-  if (!(std::max(out_x, out_y) < tau_)) return tau_;  // also NaN coordinates
+  if (!(std::max(out_x, out_y) < tau_)) return tau_;
   const int cx = static_cast<int>(std::floor(fx)), cy = static_cast<int>(std::floor(fy));
   // Distance from o to its own cell's border: a fragment outside the block of cells at ring
   // distance <= R is at least R * cell + margin away. The slack absorbs the rounding of cell
@@ -82,37 +117,27 @@ float ModelFragmentIndex::Nearest(const Fragment& o, float lambda) const {
   const float margin =
       cell_ * std::min({fx - cx, cx + 1 - fx, fy - cy, cy + 1 - fy}) - 1e-3f * cell_;
   float best = std::numeric_limits<float>::max();
-  float best2 = best;  // fl(best * best): a fragment with dx^2 + dy^2 >= best2 cannot be nearer
-  const float* xs = sorted_x_.data();
-  const float* ys = sorted_y_.data();
-  const float* ts = sorted_theta_.data();
-  auto scan_cell = [&](int x, int y) {
-    const int c = y * cols_ + x;
-    for (int k = start_[c], end = start_[c + 1]; k < end; ++k) {
-      const float dx = o.x - xs[k], dy = o.y - ys[k];
-      if (dx * dx + dy * dy >= best2) continue;  // sqrt(e2) >= best, so d_P >= best
-      const float d = PairDistance(o.x, o.y, o.theta, xs[k], ys[k], ts[k], lambda);
-      if (d < best) {
-        best = d;
-        best2 = best * best;
-      }
-    }
+  // The cells x in [xa, xb] of row y are consecutive in memory: one range.
+  auto scan_row = [&](int y, int xa, int xb) {
+    if (y < 0 || y >= rows_) return;
+    xa = std::max(xa, 0), xb = std::min(xb, cols_ - 1);
+    if (xa > xb) return;
+    const int k0 = start_[y * cols_ + xa], k1 = start_[y * cols_ + xb + 1];
+    if (k0 < k1) best = ScanRange(o, lambda, k0, k1, best);
   };
-  for (int r = 0;; ++r) {
-    const int ya = std::max(cy - r, 0), yb = std::min(cy + r, rows_ - 1);
-    const int xa = std::max(cx - r, 0), xb = std::min(cx + r, cols_ - 1);
-    if (ya <= yb && xa <= xb) {
-      for (int y = ya; y <= yb; ++y) {
-        if (y == cy - r || y == cy + r) {
-          for (int x = xa; x <= xb; ++x) scan_cell(x, y);  // top and bottom rows of the ring
-        } else {
-          if (cx - r >= 0 && cx - r < cols_) scan_cell(cx - r, y);  // its left and right cells
-          if (r > 0 && cx + r >= 0 && cx + r < cols_) scan_cell(cx + r, y);
-        }
-      }
-    }
+  // The 3x3 block first (rings 0 and 1: where the nearest fragment of a tracked contour is),
+  // then ring after ring until nothing outside can be nearer.
+  for (int y = cy - 1; y <= cy + 1; ++y) scan_row(y, cx - 1, cx + 1);
+  for (int r = 1;; ++r) {
     const float bound = r * cell_ + margin;
     if (best <= bound || bound >= tau_) break;
+    const int n = r + 1;
+    scan_row(cy - n, cx - n, cx + n);
+    scan_row(cy + n, cx - n, cx + n);
+    for (int y = cy - n + 1; y <= cy + n - 1; ++y) {
+      scan_row(y, cx - n, cx - n);
+      scan_row(y, cx + n, cx + n);
+    }
   }
   return std::min(best, tau_);
 }

@@ -31,8 +31,10 @@ class ModelFragmentIndex {
   int size() const { return static_cast<int>(sorted_x_.size()); }
 
  private:
+  float ScanRange(const Fragment& o, float lambda, int k0, int k1, float best) const;
+
   float tau_ = 0.f;
-  float cell_ = 1.f;         // px, side of a grid cell
+  float cell_ = 1.f;           // px, side of a grid cell
   float x0_ = 0.f, y0_ = 0.f;  // the grid's origin (top-left of cell 0)
   int cols_ = 0, rows_ = 0;
   std::vector<int> start_;  // cols_*rows_+1 prefix offsets into the sorted arrays

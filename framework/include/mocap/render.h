@@ -107,11 +107,11 @@ std::vector<Fragment> SynthesizeContourFragments(const Mesh& mesh, const Camera&
 // Working memory of SynthesizeContourFragments, kept between poses so that the per-pose path
 // allocates nothing once the sizes have been seen (one per thread).
 struct ContourScratch {
-  std::vector<uint8_t> back_facing;     // per face
-  std::vector<int> contour_edges;       // indices into mesh.edges
-  std::vector<ProjectedVertex> pv;      // per vertex
-  std::vector<uint8_t> projected;       // per vertex, without the occlusion test
-  cv::Mat zbuffer;                      // CV_32F, (height / s) x (width / s)
+  std::vector<uint8_t> back_facing;  // per face
+  std::vector<int> contour_edges;    // indices into mesh.edges
+  std::vector<ProjectedVertex> pv;   // per vertex
+  std::vector<uint8_t> projected;    // per vertex, without the occlusion test
+  cv::Mat zbuffer;                   // CV_32F, (height / s) x (width / s)
 };
 // The same fragments, into `*out` (cleared first), with `scratch`'s buffers.
 void SynthesizeContourFragments(const Mesh& mesh, const Camera& camera,
