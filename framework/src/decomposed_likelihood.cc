@@ -16,6 +16,8 @@ std::unique_ptr<DecomposedLikelihood::Scratch> DecomposedLikelihood::NewScratch(
   return std::make_unique<Scratch>();
 }
 
+void DecomposedLikelihood::BeginPose(Scratch*) const {}
+
 void DecomposedLikelihood::PrepareSequence(const SequenceInput& sequence, const BodyModel& model) {
   model_ = &model;
   cameras_ = sequence.cameras;
@@ -54,6 +56,7 @@ void DecomposedLikelihood::Evaluate(const std::vector<State>& poses, CostBatch* 
 
 void DecomposedLikelihood::EvaluateOne(const State& x, int j, Scratch* s, CostBatch* out) const {
   model_->PoseMesh(x, &s->mesh);
+  BeginPose(s);
   const int nc = static_cast<int>(cameras_.size());
   s->link_cost.resize(num_links_);
   double total = 0;

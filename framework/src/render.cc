@@ -232,9 +232,19 @@ std::vector<Fragment> SynthesizeContourFragments(const Mesh& mesh, const Camera&
   return fragments;
 }
 
+void ComputeFaceNormals(const Mesh& mesh, std::vector<Eigen::Vector3f>* normals) {
+  normals->resize(mesh.triangles.size());
+  for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+    const Eigen::Vector3i& tri = mesh.triangles[f];
+    const Eigen::Vector3f& v0 = mesh.vertices[tri[0]];
+    (*normals)[f] = (mesh.vertices[tri[1]] - v0).cross(mesh.vertices[tri[2]] - v0);
+  }
+}
+
 void SynthesizeContourFragments(const Mesh& mesh, const Camera& camera,
                                 const ContourOptions& options, ContourScratch* scratch,
-                                std::vector<Fragment>* out) {
+                                std::vector<Fragment>* out,
+                                const std::vector<Eigen::Vector3f>* face_normals) {
   if (!(options.spacing_px > 0) || !std::isfinite(options.spacing_px)) {
     throw std::invalid_argument("SynthesizeContourFragments: spacing_px must be > 0");
   }
@@ -254,11 +264,18 @@ void SynthesizeContourFragments(const Mesh& mesh, const Camera& camera,
   const Eigen::Vector3f centre = camera.Center().cast<float>();
   std::vector<uint8_t>& back_facing = scratch->back_facing;
   back_facing.resize(mesh.triangles.size());
+  if (face_normals != nullptr && face_normals->size() != mesh.triangles.size()) {
+    throw std::invalid_argument(
+        "SynthesizeContourFragments: " + std::to_string(face_normals->size()) +
+        " face normals for " + std::to_string(mesh.triangles.size()) + " triangles");
+  }
+  if (face_normals == nullptr) {
+    ComputeFaceNormals(mesh, &scratch->face_normals);
+    face_normals = &scratch->face_normals;
+  }
   for (size_t f = 0; f < mesh.triangles.size(); ++f) {
-    const Eigen::Vector3i& tri = mesh.triangles[f];
-    const Eigen::Vector3f& v0 = mesh.vertices[tri[0]];
-    const Eigen::Vector3f n = (mesh.vertices[tri[1]] - v0).cross(mesh.vertices[tri[2]] - v0);
-    back_facing[f] = n.dot(v0 - centre) > 0.f;
+    const Eigen::Vector3f& v0 = mesh.vertices[mesh.triangles[f][0]];
+    back_facing[f] = (*face_normals)[f].dot(v0 - centre) > 0.f;
   }
 
   std::vector<int>& contour_edges = scratch->contour_edges;
@@ -338,7 +355,17 @@ void SynthesizeContourFragments(const Mesh& mesh, const Camera& camera,
     if (!p0.valid || !p1.valid) continue;
     const double du = p1.u - p0.u;
     const double dv = p1.v - p0.v;
-    const double length = std::hypot(du, dv);
+    // sqrt(du^2 + dv^2) is within an ulp of hypot and several times cheaper. The length only
+    // decides n = round(length / spacing) and the end-on test below, so hypot is taken where an
+    // ulp could change either (and where du^2 + dv^2 could under- or overflow): the same n.
+    double length = std::sqrt(du * du + dv * dv);
+    {
+      const double q = length / options.spacing_px;
+      if (!(length > 1e-150 && length < 1e150) || std::fabs(q - std::floor(q) - 0.5) < 1e-6 ||
+          std::fabs(length - 1e-9) < 1e-12) {
+        length = std::hypot(du, dv);
+      }
+    }
     // An edge seen end-on has no image direction; its neighbours along the contour cover it.
     if (!(length > 1e-9)) continue;
     // Only the part inside the image is sampled, so an edge whose end projects absurdly far

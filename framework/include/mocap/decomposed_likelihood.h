@@ -56,6 +56,9 @@ class DecomposedLikelihood : public Likelihood {
   // `prior` is to be filled with camera c's edge prior (Eqs. 4, 5, 9).
   virtual void PrepareCamera(int c, const cv::Mat& image, const Mesh* prior_mesh,
                              EdgePrior* prior) = 0;
+  // Called once per pose, after `scratch->mesh` is posed and before its cameras' CameraCost:
+  // for what every camera shares (e.g. face normals). The default does nothing.
+  virtual void BeginPose(Scratch* scratch) const;
   // psi^c of `scratch->mesh` in camera c; when `link_cost` is not null also phi_l^c for every
   // link into link_cost[0, L) (Eq. 6). Called concurrently with different scratches.
   virtual double CameraCost(int c, Scratch* scratch, double* link_cost) const = 0;

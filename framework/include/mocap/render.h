@@ -107,15 +107,22 @@ std::vector<Fragment> SynthesizeContourFragments(const Mesh& mesh, const Camera&
 // Working memory of SynthesizeContourFragments, kept between poses so that the per-pose path
 // allocates nothing once the sizes have been seen (one per thread).
 struct ContourScratch {
-  std::vector<uint8_t> back_facing;  // per face
-  std::vector<int> contour_edges;    // indices into mesh.edges
-  std::vector<ProjectedVertex> pv;   // per vertex
-  std::vector<uint8_t> projected;    // per vertex, without the occlusion test
-  cv::Mat zbuffer;                   // CV_32F, (height / s) x (width / s)
+  std::vector<uint8_t> back_facing;           // per face
+  std::vector<int> contour_edges;             // indices into mesh.edges
+  std::vector<ProjectedVertex> pv;            // per vertex
+  std::vector<uint8_t> projected;             // per vertex, without the occlusion test
+  cv::Mat zbuffer;                            // CV_32F, (height / s) x (width / s)
+  std::vector<Eigen::Vector3f> face_normals;  // when the caller gives none
 };
-// The same fragments, into `*out` (cleared first), with `scratch`'s buffers.
+// The same fragments, into `*out` (cleared first), with `scratch`'s buffers. `face_normals`
+// (optional) are ComputeFaceNormals of `mesh`: they do not depend on the camera, so a caller
+// that synthesizes one posed mesh in several cameras computes them once.
 void SynthesizeContourFragments(const Mesh& mesh, const Camera& camera,
                                 const ContourOptions& options, ContourScratch* scratch,
-                                std::vector<Fragment>* out);
+                                std::vector<Fragment>* out,
+                                const std::vector<Eigen::Vector3f>* face_normals = nullptr);
+
+// n_f = (v1 - v0) x (v2 - v0) for every triangle (not normalised; its sign gives the facing).
+void ComputeFaceNormals(const Mesh& mesh, std::vector<Eigen::Vector3f>* normals);
 
 }  // namespace mocap

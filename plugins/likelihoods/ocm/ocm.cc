@@ -80,6 +80,7 @@ class OcmLikelihood final : public DecomposedLikelihood {
     DirectionalDistanceTransform dt;
   };
   struct OcmScratch : Scratch {
+    std::vector<Eigen::Vector3f> face_normals;  // of the posed mesh, shared by its cameras
     ContourScratch contour;
     std::vector<Fragment> pi;  // Pi^c(X) of the pose and camera being evaluated
     ModelFragmentIndex index;
@@ -91,6 +92,11 @@ class OcmLikelihood final : public DecomposedLikelihood {
   };
 
   std::unique_ptr<Scratch> NewScratch() const override { return std::make_unique<OcmScratch>(); }
+
+  void BeginPose(Scratch* scratch) const override {
+    OcmScratch* s = static_cast<OcmScratch*>(scratch);
+    ComputeFaceNormals(s->mesh, &s->face_normals);
+  }
 
   void BeginFrame(int num_cameras) override { views_.assign(num_cameras, View{}); }
 
@@ -124,7 +130,8 @@ class OcmLikelihood final : public DecomposedLikelihood {
     const float lambda = static_cast<float>(options_.Lambda());
     const double sigma = options_.sigma;
     const int L = num_links();
-    SynthesizeContourFragments(s->mesh, camera, options_.contour, &s->contour, &s->pi);
+    SynthesizeContourFragments(s->mesh, camera, options_.contour, &s->contour, &s->pi,
+                               &s->face_normals);
     const std::vector<Fragment>& pi = s->pi;
     const int no = static_cast<int>(v.fragments.size());
     const int nm = static_cast<int>(pi.size());
