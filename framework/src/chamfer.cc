@@ -18,6 +18,8 @@ constexpr float kPiF = static_cast<float>(M_PI);
 // observed fragment on a tracked body is a few px away, inside the 3x3 block of cells around it
 // for two thirds of the queries (measured on cone and mesh bodies: 4, 6 and 10 px were slower).
 constexpr float kCellPx = 8.f;
+constexpr int kPad =
+    4;  // >= the SIMD group (an AVX2 path of 8 measured no faster: ranges are short)
 
 // d_P in float, the expression the search and the brute force share (bit-identical minima).
 inline float PairDistance(float ox, float oy, float otheta, float px, float py, float ptheta,
@@ -34,9 +36,10 @@ void ModelFragmentIndex::Build(const std::vector<Fragment>& model, float tau) {
   tau_ = tau;
   cell_ = kCellPx;
   const int n = static_cast<int>(model.size());
-  sorted_x_.resize(n);
-  sorted_y_.resize(n);
-  sorted_theta_.resize(n);
+  // kPad entries at +inf after the last fragment, read by the last group of a scan.
+  sorted_x_.assign(n + kPad, std::numeric_limits<float>::infinity());
+  sorted_y_.assign(n + kPad, std::numeric_limits<float>::infinity());
+  sorted_theta_.assign(n + kPad, 0.f);
   if (n == 0) {
     cols_ = rows_ = 0;
     start_.assign(1, 0);
@@ -76,27 +79,28 @@ float ModelFragmentIndex::ScanRange(const Fragment& o, float lambda, int k0, int
   const float* xs = sorted_x_.data();
   const float* ys = sorted_y_.data();
   const float* ts = sorted_theta_.data();
-  int k = k0;
 #if CV_SIMD128
-  if (k1 - k0 >= 4) {
-    const cv::v_float32x4 ox = cv::v_setall_f32(o.x), oy = cv::v_setall_f32(o.y);
-    const cv::v_float32x4 ot = cv::v_setall_f32(o.theta), pi = cv::v_setall_f32(kPiF);
-    const cv::v_float32x4 lam = cv::v_setall_f32(lambda);
-    cv::v_float32x4 vbest = cv::v_setall_f32(best);
-    for (; k + 4 <= k1; k += 4) {
-      const cv::v_float32x4 dx = ox - cv::v_load(xs + k), dy = oy - cv::v_load(ys + k);
-      cv::v_float32x4 dt = cv::v_abs(ot - cv::v_load(ts + k));
-      dt = cv::v_min(dt, pi - dt);
-      const cv::v_float32x4 d = cv::v_sqrt(dx * dx + dy * dy) + lam * dt;
-      vbest = cv::v_min(d, vbest);  // minps returns its second operand for a NaN d, as std::min
-    }
-    best = cv::v_reduce_min(vbest);
+  // Four pairs at a time, the last group running past k1 into the next cells or the padding
+  // (at +inf: d = inf). Fragments beyond the range are real fragments, and the answer is the
+  // minimum over all of them, so taking a few more into the minimum never changes it.
+  const cv::v_float32x4 ox = cv::v_setall_f32(o.x), oy = cv::v_setall_f32(o.y);
+  const cv::v_float32x4 ot = cv::v_setall_f32(o.theta), pi = cv::v_setall_f32(kPiF);
+  const cv::v_float32x4 lam = cv::v_setall_f32(lambda);
+  cv::v_float32x4 vbest = cv::v_setall_f32(best);
+  for (int k = k0; k < k1; k += 4) {
+    const cv::v_float32x4 dx = ox - cv::v_load(xs + k), dy = oy - cv::v_load(ys + k);
+    cv::v_float32x4 dt = cv::v_abs(ot - cv::v_load(ts + k));
+    dt = cv::v_min(dt, pi - dt);
+    const cv::v_float32x4 d = cv::v_sqrt(dx * dx + dy * dy) + lam * dt;
+    vbest = cv::v_min(d, vbest);  // minps returns its second operand for a NaN d, as std::min
   }
-#endif
-  for (; k < k1; ++k) {
+  return cv::v_reduce_min(vbest);
+#else
+  for (int k = k0; k < k1; ++k) {
     best = std::min(best, PairDistance(o.x, o.y, o.theta, xs[k], ys[k], ts[k], lambda));
   }
   return best;
+#endif
 }
 
 float ModelFragmentIndex::Nearest(const Fragment& o, float lambda) const {

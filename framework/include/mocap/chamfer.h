@@ -28,7 +28,7 @@ class ModelFragmentIndex {
   void NearestAll(const std::vector<Fragment>& observed, float lambda, float* out) const;
 
   float tau() const { return tau_; }
-  int size() const { return static_cast<int>(sorted_x_.size()); }
+  int size() const { return start_.empty() ? 0 : start_.back(); }
 
  private:
   float ScanRange(const Fragment& o, float lambda, int k0, int k1, float best) const;
