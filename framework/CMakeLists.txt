@@ -21,6 +21,7 @@ set(MOCAP_CORE_SOURCES
   src/mesh.cc
   src/metric.cc
   src/particles.cc
+  src/profile.cc
   src/registry.cc
   src/skeleton.cc
 )
@@ -137,6 +138,7 @@ if(MOCAP_BUILD_TESTS)
     src/metric_test.cc
     src/observation_test.cc
     src/particles_test.cc
+    src/profile_test.cc
     src/render_test.cc
     src/sequence_test.cc
     src/skeleton_test.cc

@@ -3,6 +3,8 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "mocap/profile.h"
+
 namespace mocap {
 
 DecomposedLikelihood::DecomposedLikelihood(bool decompose, bool visibility_weights)
@@ -24,6 +26,7 @@ void DecomposedLikelihood::PrepareSequence(const SequenceInput& sequence, const 
 }
 
 void DecomposedLikelihood::PrepareFrame(const FrameInput& frame, const State& prior) {
+  profile::Scope scope("prepare");
   const int nc = static_cast<int>(cameras_.size());
   BeginFrame(nc);
   priors_.assign(nc, EdgePrior{});
@@ -53,14 +56,21 @@ void DecomposedLikelihood::Evaluate(const std::vector<State>& poses, CostBatch* 
 }
 
 void DecomposedLikelihood::EvaluateOne(const State& x, int j, Scratch* s, CostBatch* out) const {
-  model_->PoseMesh(x, &s->mesh);
+  {
+    profile::Scope scope("evaluate/pose_mesh");
+    model_->PoseMesh(x, &s->mesh);
+  }
   const int nc = static_cast<int>(cameras_.size());
   s->link_cost.resize(num_links_);
   double total = 0;
   for (int c = 0; c < nc; ++c) {
-    total += CameraCost(c, s, decompose_ ? s->link_cost.data() : nullptr);  // psi^c
+    {
+      profile::Scope scope("evaluate/camera");
+      total += CameraCost(c, s, decompose_ ? s->link_cost.data() : nullptr);  // psi^c
+    }
     if (!decompose_) continue;
     // Eq. (7), accumulated camera by camera.
+    profile::Scope scope("evaluate/combine");
     for (int l = 0; l < num_links_; ++l) out->link(j, l) += camera_weight_(l, c) * s->link_cost[l];
   }
   out->total[j] = total / nc;  // Eq. (3): the mean over cameras

@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 
+#include "mocap/profile.h"
+
 namespace mocap {
 
 const Json& OptionsOf(const Json& block) {
@@ -112,6 +114,7 @@ const State& Tracker::PrepareFrame(int frame, const std::vector<cv::Mat>& images
 FrameEstimate Tracker::Search() {
   if (!prepared_) throw std::logic_error("Tracker::Search before PrepareFrame");
   prepared_ = false;
+  profile::Scope scope("search");  // the stages' work and their likelihood evaluations
   FrameEstimate out;
   out.predicted = predicted_;
   State x = predicted_;

@@ -7,6 +7,7 @@
 
 #include "mocap/body_model.h"
 #include "mocap/likelihood.h"
+#include "mocap/profile.h"
 
 namespace mocap {
 
@@ -20,9 +21,13 @@ class SearchContext {
   const Likelihood& likelihood() const { return likelihood_; }
   std::mt19937_64& rng() { return rng_; }
 
-  // Scores a batch and counts the evaluations.
+  // Scores a batch and counts the evaluations. Profiled as "search/evaluate" (profile.h): the
+  // search's own work is the time of "search" minus this.
   void Evaluate(const std::vector<State>& poses, CostBatch* out) {
-    likelihood_.Evaluate(poses, out);
+    {
+      profile::Scope scope("search/evaluate");
+      likelihood_.Evaluate(poses, out);
+    }
     evaluations_ += static_cast<std::int64_t>(poses.size());
   }
   // Each layer (or iteration) reports the ensemble mean of the overall cost psi (paper Fig. 6a).

@@ -21,6 +21,7 @@
 #include "mocap/edge_prior.h"
 #include "mocap/observation.h"
 #include "mocap/plugin.h"
+#include "mocap/profile.h"
 #include "mocap/render.h"
 
 namespace mocap {
@@ -98,10 +99,20 @@ class OcmLikelihood final : public DecomposedLikelihood {
                      EdgePrior* prior) override {
     const Camera& camera = cameras()[c];
     View& v = views_[c];
-    v.foreground = ExtractForeground(image, background(c), options_.foreground);
-    v.fragments = ExtractEdgeFragments(image, v.foreground, options_.edges);
-    v.dt = DirectionalDistanceTransform(v.fragments, camera.width, camera.height, options_.dt);
+    {
+      profile::Scope scope("prepare/foreground");
+      v.foreground = ExtractForeground(image, background(c), options_.foreground);
+    }
+    {
+      profile::Scope scope("prepare/edges");
+      v.fragments = ExtractEdgeFragments(image, v.foreground, options_.edges);
+    }
+    {
+      profile::Scope scope("prepare/distance_transform");
+      v.dt = DirectionalDistanceTransform(v.fragments, camera.width, camera.height, options_.dt);
+    }
     if (prior_mesh) {  // Eq. (9) on Pi^c(X-bar)
+      profile::Scope scope("prepare/edge_prior");
       const std::vector<Fragment> pi =
           SynthesizeContourFragments(*prior_mesh, camera, options_.contour);
       *prior =
@@ -124,7 +135,10 @@ class OcmLikelihood final : public DecomposedLikelihood {
     const float lambda = static_cast<float>(options_.Lambda());
     const double sigma = options_.sigma;
     const int L = num_links();
-    SynthesizeContourFragments(s->mesh, camera, options_.contour, &s->contour, &s->pi);
+    {
+      profile::Scope scope("evaluate/contours");
+      SynthesizeContourFragments(s->mesh, camera, options_.contour, &s->contour, &s->pi);
+    }
     const std::vector<Fragment>& pi = s->pi;
     const int no = static_cast<int>(v.fragments.size());
     const int nm = static_cast<int>(pi.size());
@@ -132,23 +146,30 @@ class OcmLikelihood final : public DecomposedLikelihood {
       if (link_cost) std::fill(link_cost, link_cost + L, 2.0);
       return 2.0;
     }
-    s->index.Build(pi, tau);
-    s->d_obs.resize(no);
-    s->d_mod.resize(nm);
-    s->index.NearestAll(v.fragments, lambda, s->d_obs.data());
+    {
+      profile::Scope scope("evaluate/obs_to_model");
+      s->index.Build(pi, tau);
+      s->d_obs.resize(no);
+      s->d_mod.resize(nm);
+      s->index.NearestAll(v.fragments, lambda, s->d_obs.data());
+    }
     double sum_obs = 0, sum_mod = 0;
     for (int i = 0; i < no; ++i) {
       s->d_obs[i] = static_cast<float>(GemanMcClure(s->d_obs[i], sigma));
       sum_obs += s->d_obs[i];
     }
-    for (int k = 0; k < nm; ++k) {
-      s->d_mod[k] =
-          static_cast<float>(GemanMcClure(v.dt.Lookup(pi[k].x, pi[k].y, pi[k].theta), sigma));
-      sum_mod += s->d_mod[k];
+    {
+      profile::Scope scope("evaluate/model_to_obs");
+      for (int k = 0; k < nm; ++k) {
+        s->d_mod[k] =
+            static_cast<float>(GemanMcClure(v.dt.Lookup(pi[k].x, pi[k].y, pi[k].theta), sigma));
+        sum_mod += s->d_mod[k];
+      }
     }
     const double mean_mod = sum_mod / nm;
     const double psi = sum_obs / no + mean_mod;  // Eq. (3)
     if (!link_cost) return psi;
+    profile::Scope scope("evaluate/decomposition");  // to the end: Eq. (6)
     // Eq. (6) with hard model labels (Eq. 10); a link without fragments gets the camera's mean
     // model->observation distance as a neutral second term.
     s->mod_sum.assign(L, 0.0);

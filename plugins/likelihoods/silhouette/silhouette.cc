@@ -47,6 +47,7 @@
 #include "mocap/edge_prior.h"
 #include "mocap/observation.h"
 #include "mocap/plugin.h"
+#include "mocap/profile.h"
 #include "mocap/render.h"
 
 namespace mocap {
@@ -152,9 +153,19 @@ class SilhouetteLikelihood final : public DecomposedLikelihood {
   void PrepareCamera(int c, const cv::Mat& image, const Mesh* prior_mesh,
                      EdgePrior* prior) override {
     View& v = views_[c];
-    v.foreground = ExtractForeground(image, background(c), options_.foreground);
-    v.fragments = ExtractEdgeFragments(image, v.foreground, options_.edges);
-    Downsample(v.foreground, cameras()[c], &v);
+    {
+      profile::Scope scope("prepare/foreground");
+      v.foreground = ExtractForeground(image, background(c), options_.foreground);
+    }
+    {
+      profile::Scope scope("prepare/edges");
+      v.fragments = ExtractEdgeFragments(image, v.foreground, options_.edges);
+    }
+    {
+      profile::Scope scope("prepare/downsample");
+      Downsample(v.foreground, cameras()[c], &v);
+    }
+    profile::Scope scope("prepare/edge_prior");  // to the end
     if (prior_mesh) *prior = LabelPrior(*prior_mesh, cameras()[c], &v);
   }
 
@@ -268,7 +279,12 @@ class SilhouetteLikelihood final : public DecomposedLikelihood {
     RasterOptions raster;
     raster.scale_down = options_.scale_down;
     const View& v = views_[c];
-    const cv::Mat labels = RasterizeMesh(s->mesh, cameras()[c], raster).labels;
+    cv::Mat labels;
+    {
+      profile::Scope scope("evaluate/raster");
+      labels = RasterizeMesh(s->mesh, cameras()[c], raster).labels;
+    }
+    profile::Scope scope("evaluate/overlap");  // to the end: one pass, Eq. (6) included
     s->model_count.assign(L, 0);
     s->model_miss.assign(L, 0);
     s->uncovered.setZero(L);
