@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <map>
 
 #include "mocap/config.h"
 #include "mocap/io.h"
@@ -187,6 +188,49 @@ TEST(Bench, RefusesAModelOfAnotherStateSizeAsRunDoes) {
   EXPECT_EQ(status, 1) << out;
   EXPECT_NE(out.find("has states of size 25, the model's state has size 27"), std::string::npos)
       << out;
+}
+
+// mocap bench prints where the time goes (the profiler's split) and writes every figure as JSON;
+// the split's call counts are those of the search's budget (no timing is checked).
+TEST(Bench, PrintsTheSplitAndWritesItsFiguresAsJson) {
+  const std::string walk = Walk();
+  const std::string dir = testing::FreshDir("check_bench_split");
+  WriteFileAtomic(dir + "/m.json", Manifest(walk).dump(2));
+  const int status = testing::Shell(kMocap + " bench " + dir + "/m.json --frames 1 --poses 10" +
+                                        " --threads 1 --json " + dir + "/bench.json" + kPlugins,
+                                    dir + "/log");
+  const std::string out = ReadFile(dir + "/log");
+  ASSERT_EQ(status, 0) << out;
+  for (const char* line : {"pose evaluation", "tracking", "split", "prepare/distance_transform",
+                           "search/evaluate", "evaluate/obs_to_model", "search's own work"}) {
+    EXPECT_NE(out.find(line), std::string::npos) << line << "\n" << out;
+  }
+  const Json bench = Json::parse(ReadFile(dir + "/bench.json"));
+  ASSERT_EQ(bench["configurations"].size(), 1u);
+  const Json& c = bench["configurations"][0];
+  EXPECT_EQ(c["model"], "cone_body");
+  EXPECT_EQ(c["samples_per_frame"], 20);  // isa 2 x 10
+  EXPECT_GT(c["us_per_pose_per_camera"].get<double>(), 0);
+  const int cameras = c["cameras"];
+  std::map<std::string, std::int64_t> calls;
+  std::map<std::string, std::string> parent;
+  for (const Json& s : c["split"]["stages"]) {
+    calls[s["stage"]] = s["calls"];
+    parent[s["stage"]] = s["parent"];
+  }
+  EXPECT_EQ(calls["prepare"], 1);
+  EXPECT_EQ(calls["search"], 1);
+  EXPECT_EQ(calls["search/evaluate"], 2);  // one batch per layer
+  EXPECT_EQ(calls["evaluate/pose_mesh"], 20);
+  EXPECT_EQ(calls["evaluate/camera"], 20 * cameras);
+  EXPECT_EQ(calls["evaluate/contours"], 20 * cameras);
+  EXPECT_EQ(calls["prepare/foreground"], cameras);
+  EXPECT_EQ(parent["evaluate/contours"], "evaluate/camera");
+  EXPECT_EQ(parent["evaluate/camera"], "search/evaluate");
+  EXPECT_EQ(parent["search/evaluate"], "search");
+  EXPECT_TRUE(c["split"]["search_own_work_ms"].is_number());
+  // Written atomically: nothing but the manifest, the log and the figures in the folder.
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator{}), 3);
 }
 
 // The budget a run reports is what it evaluates, for every stage, also on the 12-link body.

@@ -1,61 +1,105 @@
 // `mocap bench`: microseconds per pose evaluation per camera and seconds per frame, measured on
-// a sequence (by default a small synthetic one). Speed lives here, never in unit tests.
-#include <chrono>
-#include <filesystem>
-#include <iomanip>
+// a sequence (by default a small synthetic one), where the time of a frame goes (the split, by
+// the stage profiler of profile.h), and with --scaling how the cost grows with threads,
+// particles, cameras and triangles. Speed lives here, never in unit tests.
 #include <iostream>
-#include <random>
+#include <set>
 
+#include "bench_measure.h"
 #include "commands.h"
 #include "mocap/experiment.h"
-#include "mocap/likelihood.h"
-#include "mocap/metric.h"
-#include "mocap/search.h"
-#include "mocap/sequence.h"
-#include "mocap/tracker.h"
+#include "mocap/io.h"
+#include "mocap/synth.h"
 
 namespace po = boost::program_options;
-namespace fs = std::filesystem;
 
 namespace mocap::cli {
+
 namespace {
 
-double Seconds(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
+const char* kUsage =
+    "usage: mocap bench [MANIFEST] [--frames N] [--poses N] [--cameras K] [--scaling] "
+    "[--json FILE]\n"
+    "\n"
+    "For every grid configuration of the manifest (its first repeat; default: cone_body + ocm\n"
+    "+ isa 10x100 on a small synthesized walk) prints:\n"
+    "  prepare frame     the first frame's preparation (foreground, edges, distance transform,\n"
+    "                    edge prior), ms\n"
+    "  pose evaluation   us per pose per camera, in batches of --poses around the prediction\n"
+    "  posing the mesh   PoseMesh alone (skinning or cone placement), us per pose, one thread\n"
+    "  tracking          s per frame over --frames frames from the true first pose\n"
+    "These figures are measured with the stage profiler OFF, so they carry none of its cost.\n"
+    "Then the split: the same frames tracked again with the profiler ON (profile.h), each\n"
+    "stage's total ms, calls, us per call and % of the profiled tracking time, as a tree\n"
+    "(a parent includes its children): prepare (prepare/foreground, edges, distance_transform,\n"
+    "edge_prior), search, search/evaluate (the likelihood: evaluate/pose_mesh, evaluate/camera\n"
+    "with evaluate/contours = projection, z-buffer and contour fragments, obs_to_model,\n"
+    "model_to_obs, decomposition; evaluate/combine = Eq. 7), and the search's own work\n"
+    "(resampling, covariance, diffusion) = search - search/evaluate. With one thread every\n"
+    "figure is wall time; with several, the stages inside the parallel loops (prepare/*,\n"
+    "evaluate/*) are CPU time summed over the threads, and no remainders are shown under them.\n"
+    "\n"
+    "--scaling adds, per configuration, the same figures with one setting varied at a time:\n"
+    "threads {1, 2}; particles per layer {50, 100, 150, 200, 250} on every sampling stage (apf,\n"
+    "isa, hd_apf, hd_isa, partitioned; ceres_refine is left alone); cameras {1, 2, 4, 8} (the\n"
+    "first k of the sequence's; the default sequence is then synthesized with 8 cameras and the\n"
+    "other sweeps use 4); and for skinned_mesh about {1000, 2000, 4000, 8000} triangles\n"
+    "(target_triangles; the generated mesh gets enough segments first), with a line fit of\n"
+    "each (intercept, slope, R^2 and the log-log slope: 1 is linear). The sweeps other than\n"
+    "threads run on one thread unless --threads says otherwise. Defaults then: --frames 2,\n"
+    "--poses 100 (a few minutes for the cone model).\n"
+    "--json FILE writes every figure above (written to a temporary name, then renamed).";
 
 }  // namespace
 
 int Bench(const std::vector<std::string>& args) {
   CommonOptions common;
-  std::string manifest_path, data_dir = "/tmp/mocap_bench_sequence";
+  std::string manifest_path, data_dir, json_path;
   std::vector<std::string> sets;
-  int frames = 3, poses = 200;
+  int frames = 3, poses = 200, cameras = 0;
+  bool scaling = false;
   po::options_description desc("options");
   desc.add_options()(
       "manifest", po::value(&manifest_path),
       "manifest whose model, likelihood and search (every grid "
       "configuration's first repeat) are timed; default: cone_body + ocm + isa 10x100")(
       "set", po::value(&sets)->composing(), "edit the manifest: /json/pointer=value")(
-      "frames", po::value(&frames)->default_value(3), "frames tracked per configuration")(
-      "poses", po::value(&poses)->default_value(200), "poses per likelihood batch")(
-      "data", po::value(&data_dir)->default_value(data_dir),
-      "where the default sequence is synthesized");
+      "frames", po::value(&frames),
+      "frames tracked per configuration (default 3; 2 with --scaling)")(
+      "poses", po::value(&poses), "poses per likelihood batch (default 200; 100 with --scaling)")(
+      "cameras", po::value(&cameras),
+      "use only the first K cameras of the sequence (default all; 4 of the default sequence's 8 "
+      "with --scaling)")("scaling", po::bool_switch(&scaling),
+                         "also vary threads, particles, cameras and triangles, and fit the growth")(
+      "json", po::value(&json_path), "write all figures to FILE (atomically)")(
+      "data", po::value(&data_dir),
+      "where the default sequence is synthesized (default /tmp/mocap_bench_sequence, "
+      "/tmp/mocap_bench_sequence_8cameras with --scaling)");
   common.Add(&desc);
   po::positional_options_description pos;
   pos.add("manifest", 1);
   po::variables_map vm;
-  if (!Parse(args, desc, pos, &vm,
-             "usage: mocap bench [MANIFEST] [--frames N] [--poses N]\n"
-             "Times pose evaluation (us per pose per camera) and tracking (s per frame)."))
-    return 0;
+  if (!Parse(args, desc, pos, &vm, kUsage)) return 0;
+  if (!vm.count("frames")) frames = scaling ? 2 : 3;
+  if (!vm.count("poses")) poses = scaling ? 100 : 200;
+  if (frames < 1 || poses < 1 || cameras < 0) {
+    throw po::error("--frames and --poses must be at least 1, --cameras at least 0");
+  }
   auto limit = common.LimitThreads();
   auto registry = common.LoadRegistry();
   Json manifest;
   if (manifest_path.empty()) {
+    if (data_dir.empty()) {
+      data_dir = scaling ? "/tmp/mocap_bench_sequence_8cameras" : "/tmp/mocap_bench_sequence";
+    }
+    Json synth = {{"frames", frames + 1}, {"seed", 7}};
+    if (scaling) {
+      synth["cameras"] = 8;
+      if (!vm.count("cameras")) cameras = SynthOptions{}.cameras;
+    }
     manifest = {
         {"name", "bench"},
-        {"dataset", {{"path", data_dir}, {"synthesize", {{"frames", frames + 1}, {"seed", 7}}}}},
+        {"dataset", {{"path", data_dir}, {"synthesize", synth}}},
         {"model", {{"type", "cone_body"}}},
         {"likelihood", {{"type", "ocm"}}},
         {"search",
@@ -65,88 +109,45 @@ int Bench(const std::vector<std::string>& args) {
     manifest = LoadManifest(manifest_path, sets);
   }
   const Json build = BuildInfo();
+  const int threads = bench::ActiveThreads();
   std::cout << "mocap bench  " << build["mocap_version"].get<std::string>() << " ("
             << build["git_commit"].get<std::string>() << ")  host "
             << build["host"].get<std::string>() << "  cpu " << build["cpu"].get<std::string>()
-            << "  threads " << (common.threads > 0 ? std::to_string(common.threads) : "all")
-            << "\n";
+            << "  threads " << threads << (common.threads > 0 ? "" : " (all)") << "\n";
   std::vector<RunSpec> runs = ExpandRuns(manifest);
   ValidateRuns(runs, *registry);  // the same checks as mocap run, before any timing
+  Json out = {{"record", "mocap bench"},  {"build", build},
+              {"threads", threads},       {"frames", frames},
+              {"poses_per_batch", poses}, {"configurations", Json::array()}};
   std::set<std::string> seen;
   for (const RunSpec& run : runs) {
     if (!seen.insert(run.config + "|" + run.manifest["dataset"]["path"].get<std::string>()).second)
       continue;
     const Json& m = run.manifest;
-    const std::string seq_dir = EnsureDataset(m, *registry, true);
-    SequenceReader seq(seq_dir);
-    // The one tracking loop (tracker.h), as mocap run builds it.
-    Tracker tracker(*registry, m, SubjectModelOptions(OptionsOf(m["model"]), seq), run.seed);
-    const BodyModel& model = tracker.model();
-    const FrameRange range = ResolveFrames(m, seq, frames);
-    RequireGroundTruth(seq);  // bench starts from the true pose of the first frame
-    const int nc = static_cast<int>(seq.cameras().size());
-    tracker.StartSequence(seq.cameras(), seq.Backgrounds());
-    const State truth = seq.states()[range.first];
-    tracker.Start(truth, seq_dir + "/ground_truth/states.csv");
-    // Frame preparation, then pose evaluation on that frame: batches around the prediction.
-    const std::vector<cv::Mat> first_images = seq.Images(range.first);
-    auto t0 = std::chrono::steady_clock::now();
-    const State predicted = tracker.PrepareFrame(range.first, first_images);
-    const double prepare = Seconds(t0);
-    std::mt19937_64 rng(1);
-    std::normal_distribution<double> g(0.0, 0.05);
-    std::vector<State> batch(poses, predicted);
-    for (State& s : batch) {
-      for (int d = 0; d < s.size(); ++d) s[d] += (d < 3 ? 600 : 1) * g(rng);
-      model.ReflectIntoLimits(&s);
+    const bench::Sequence sequence = bench::LoadSequence(m, *registry, frames);
+    bench::Setting setting;
+    setting.poses = poses;
+    setting.cameras = cameras;
+    setting.split = true;
+    const bench::Figures f = bench::Measure(*registry, m, sequence, run.seed, setting);
+    bench::PrintFigures(run.name, f);
+    bench::PrintSplit(*f.split);
+    Json j = bench::FiguresJson(f);
+    j["name"] = run.name;
+    j["config"] = run.config;
+    j["sequence"] = sequence.dir;
+    if (scaling) {
+      bench::ScalingSetting s;
+      s.poses = poses;
+      s.cameras = cameras;
+      s.threads = common.threads > 0 ? common.threads : 1;
+      limit.reset();  // the threads sweep sets its own limits
+      j["scaling"] = bench::Scaling(*registry, m, sequence, run.seed, s);
+      limit = common.LimitThreads();
     }
-    CostBatch costs;
-    tracker.likelihood().Evaluate(batch, &costs);  // warm-up (thread-local buffers)
-    t0 = std::chrono::steady_clock::now();
-    const int reps = 3;
-    for (int r = 0; r < reps; ++r) tracker.likelihood().Evaluate(batch, &costs);
-    const double per_pose = Seconds(t0) / (reps * poses);
-    // Posing the surface alone (skinning or cone placement), the first step of every evaluation.
-    Mesh posed;
-    t0 = std::chrono::steady_clock::now();
-    for (const State& s : batch) model.PoseMesh(s, &posed);
-    const double per_mesh = Seconds(t0) / poses;
-    // Tracking: the frame range from the ground truth of its first frame (the manifest's
-    // prediction); the first frame's preparation is the one timed above.
-    double track = prepare;
-    std::vector<double> errors;
-    const int nf = range.count;
-    const EndpointRegistration reg(model, truth, seq.endpoints()[range.first]);
-    for (int f = range.first; f < range.first + nf; ++f) {
-      State x;
-      if (f == range.first) {
-        t0 = std::chrono::steady_clock::now();
-        x = tracker.Search().estimate;
-      } else {
-        const std::vector<cv::Mat> images = seq.Images(f);  // reading is not timed
-        t0 = std::chrono::steady_clock::now();
-        x = tracker.Track(f, images).estimate;
-      }
-      track += Seconds(t0);
-      errors.push_back(AbsoluteError(reg.Apply(x), seq.endpoints()[f]));
-    }
-    const std::int64_t samples = tracker.samples_per_frame();
-    std::cout << std::fixed << std::setprecision(1) << "[" << run.name << "] "
-              << m["model"]["type"].get<std::string>() << " + "
-              << m["likelihood"]["type"].get<std::string>() << ", " << nc << " cameras "
-              << seq.header().width << "x" << seq.header().height << ", "
-              << model.RestMesh().triangles.size() << " triangles\n"
-              << "  prepare frame        " << std::setprecision(1) << prepare * 1e3 << " ms\n"
-              << "  pose evaluation      " << std::setprecision(1) << per_pose * 1e6 / nc
-              << " us per pose per camera (" << per_pose * 1e6 << " us per pose, batches of "
-              << poses << ")\n"
-              << "  posing the mesh      " << std::setprecision(1) << per_mesh * 1e6
-              << " us per pose (one thread)\n"
-              << "  tracking             " << std::setprecision(2) << track / nf
-              << " s per frame at " << samples << " samples per frame (" << nf
-              << " frames, mean error " << std::setprecision(1) << Summarize(errors).mean
-              << " mm)\n";
+    out["configurations"].push_back(j);
   }
+  if (!json_path.empty()) WriteFileAtomic(json_path, out.dump(2) + "\n");
   return 0;
 }
 
