@@ -232,9 +232,16 @@ Figures Measure(const PluginRegistry& registry, const Json& run, const Sequence&
   }
   CostBatch costs;
   tracker.likelihood().Evaluate(batch, &costs);  // warm-up (thread-local buffers)
-  t0 = std::chrono::steady_clock::now();
-  for (int r = 0; r < setting.reps; ++r) tracker.likelihood().Evaluate(batch, &costs);
-  f.pose_seconds = Seconds(t0) / (setting.reps * setting.poses);
+  double all_reps = 0, best = 0;
+  for (int r = 0; r < setting.reps; ++r) {
+    t0 = std::chrono::steady_clock::now();
+    tracker.likelihood().Evaluate(batch, &costs);
+    const double s = Seconds(t0);
+    all_reps += s;
+    best = r == 0 ? s : std::min(best, s);
+  }
+  f.pose_seconds = all_reps / (setting.reps * setting.poses);
+  f.pose_best_seconds = best / setting.poses;
   // Posing the surface alone (skinning or cone placement), the first step of every evaluation.
   if (setting.posing) {
     Mesh posed;
@@ -344,6 +351,7 @@ Json FiguresJson(const Figures& f) {
             {"prepare_ms", f.prepare_seconds * 1e3},
             {"us_per_pose", f.pose_seconds * 1e6},
             {"us_per_pose_per_camera", f.PoseCameraMicroseconds()},
+            {"us_per_pose_per_camera_fastest_batch", f.pose_best_seconds * 1e6 / f.cameras},
             {"s_per_frame", f.frame_seconds},
             {"samples_per_frame", f.samples_per_frame},
             {"frames", f.frames},

@@ -53,16 +53,18 @@ struct Figures {
   std::int64_t triangles = 0, vertices = 0;
   int threads = 1;
   int poses = 0;
-  double prepare_seconds = 0;  // the first frame's preparation
-  double pose_seconds = 0;     // one pose, all cameras
-  double posing_seconds = 0;   // PoseMesh alone, one pose, this thread (0 when not timed)
-  double frame_seconds = 0;    // tracking, per frame
+  double prepare_seconds = 0;    // the first frame's preparation
+  double pose_seconds = 0;       // one pose, all cameras: the mean over the timed batches
+  double pose_best_seconds = 0;  // the same in the fastest batch (robust to other load)
+  double posing_seconds = 0;     // PoseMesh alone, one pose, this thread (0 when not timed)
+  double frame_seconds = 0;      // tracking, per frame
   std::int64_t samples_per_frame = 0;
   int frames = 0;
   double mean_error_mm = 0;
   std::optional<Split> split;
 
   double PoseCameraMicroseconds() const { return pose_seconds * 1e6 / cameras; }
+  double BestPoseCameraMicroseconds() const { return pose_best_seconds * 1e6 / cameras; }
 };
 
 // Tracks the sequence's frames with a tracker built from `run` (a resolved run manifest), the

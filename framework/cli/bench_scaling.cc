@@ -94,8 +94,9 @@ Json Point(const Figures& f) {
           {"vertices", f.vertices},
           {"threads", f.threads},
           {"samples_per_frame", f.samples_per_frame},
-          {"us_per_pose", f.pose_seconds * 1e6},
-          {"us_per_pose_per_camera", f.PoseCameraMicroseconds()},
+          {"us_per_pose", f.pose_best_seconds * 1e6},
+          {"us_per_pose_per_camera", f.BestPoseCameraMicroseconds()},
+          {"us_per_pose_per_camera_mean", f.PoseCameraMicroseconds()},
           {"posing_us_per_pose", f.posing_seconds * 1e6},
           {"s_per_frame", f.frame_seconds},
           {"mean_error_mm", f.mean_error_mm}};
@@ -136,6 +137,11 @@ std::vector<Json> TriangleOptions(const PluginRegistry& registry, const Json& ru
     full = triangles(base);
     *note = "skinned_mesh: the loaded mesh has " + std::to_string(full) +
             " triangles, decimated by target_triangles";
+    if (full < targets.back()) {
+      *note +=
+          " (decimation only reduces: without the \"mesh\" option the generated mesh "
+          "reaches 8000)";
+    }
   } else {
     // The generated mesh's resolution grows with the vertices per ring.
     for (int segments : {16, 24, 32, 48, 64, 96, 128}) {
@@ -170,9 +176,9 @@ Json Scaling(const PluginRegistry& registry, const Json& run, const Sequence& se
   const int cameras = setting.cameras > 0 ? std::min(setting.cameras, all) : all;
   Json out;
   Print(
-      "  scaling              %d frames per point, batches of %d poses, %d cameras, %d thread%s "
-      "unless varied\n",
-      sequence.range.count, setting.poses, cameras, setting.threads,
+      "  scaling              %d frames per point; us: the fastest of %d batches of %d poses; "
+      "%d cameras, %d thread%s unless varied\n",
+      sequence.range.count, base.reps, setting.poses, cameras, setting.threads,
       setting.threads == 1 ? "" : "s");
 
   // Threads (no other limit may be alive: tbb::global_control takes the smallest).
@@ -182,11 +188,11 @@ Json Scaling(const PluginRegistry& registry, const Json& run, const Sequence& se
     for (int t : {1, 2}) {
       tbb::global_control limit(tbb::global_control::max_allowed_parallelism, t);
       fs.push_back(Measure(registry, run, sequence, seed, base));
-      Print("    %-9d %15.1f %12.3f\n", fs.back().threads, fs.back().PoseCameraMicroseconds(),
+      Print("    %-9d %15.1f %12.3f\n", fs.back().threads, fs.back().BestPoseCameraMicroseconds(),
             fs.back().frame_seconds);
       out["threads"].push_back(Point(fs.back()));
     }
-    const double pose = fs[0].pose_seconds / fs[1].pose_seconds;
+    const double pose = fs[0].pose_best_seconds / fs[1].pose_best_seconds;
     const double frame = fs[0].frame_seconds / fs[1].frame_seconds;
     Print(
         "    -> %d threads: %.2fx faster per pose, %.2fx per frame (parallel efficiency %.0f%%)\n",
@@ -212,7 +218,7 @@ Json Scaling(const PluginRegistry& registry, const Json& run, const Sequence& se
         }
         const Figures f = Measure(registry, m, sequence, seed, base);
         Print("    %-15d %13lld %15.1f %12.3f\n", p, static_cast<long long>(f.samples_per_frame),
-              f.PoseCameraMicroseconds(), f.frame_seconds);
+              f.BestPoseCameraMicroseconds(), f.frame_seconds);
         Json point = Point(f);
         point["particles_per_layer"] = p;
         out["particles"].push_back(point);
@@ -236,11 +242,11 @@ Json Scaling(const PluginRegistry& registry, const Json& run, const Sequence& se
       Setting s = base;
       s.cameras = k;
       const Figures f = Measure(registry, run, sequence, seed, s);
-      Print("    %-9d %12.1f %15.1f %12.3f\n", k, f.pose_seconds * 1e6, f.PoseCameraMicroseconds(),
-            f.frame_seconds);
+      Print("    %-9d %12.1f %15.1f %12.3f\n", k, f.pose_best_seconds * 1e6,
+            f.BestPoseCameraMicroseconds(), f.frame_seconds);
       out["cameras"].push_back(Point(f));
       x.push_back(k);
-      y.push_back(f.pose_seconds * 1e6);
+      y.push_back(f.pose_best_seconds * 1e6);
       yf.push_back(f.frame_seconds);
     }
     if (ks.size() < 2) {
@@ -267,13 +273,13 @@ Json Scaling(const PluginRegistry& registry, const Json& run, const Sequence& se
         s.posing = true;
         const Figures f = Measure(registry, m, sequence, seed, s);
         Print("    %-9lld %9lld %15.1f %15.1f %12.3f\n", static_cast<long long>(f.triangles),
-              static_cast<long long>(f.vertices), f.PoseCameraMicroseconds(),
+              static_cast<long long>(f.vertices), f.BestPoseCameraMicroseconds(),
               f.posing_seconds * 1e6, f.frame_seconds);
         Json point = Point(f);
         point["model_options"] = o;
         out["triangles"].push_back(point);
         x.push_back(static_cast<double>(f.triangles));
-        y.push_back(f.PoseCameraMicroseconds());
+        y.push_back(f.BestPoseCameraMicroseconds());
         yp.push_back(f.posing_seconds * 1e6);
       }
       out["fits"]["triangles"] = PrintFit("us/pose/camera", "triangle", x, y, 1);
