@@ -46,7 +46,8 @@ const char* kUsage =
     "other sweeps use 4); and for skinned_mesh about {1000, 2000, 4000, 8000} triangles\n"
     "(target_triangles; the generated mesh gets enough segments first), with a line fit of\n"
     "each (intercept, slope, R^2 and the log-log slope: 1 is linear). The sweeps other than\n"
-    "threads run on one thread unless --threads says otherwise. Defaults then: --frames 2,\n"
+    "threads run on one thread unless --threads says otherwise; their us per pose is the\n"
+    "fastest of 3 batches (robust to other load on the machine). Defaults then: --frames 2,\n"
     "--poses 100 (a few minutes for the cone model).\n"
     "--json FILE writes every figure above (written to a temporary name, then renamed).";
 
