@@ -22,70 +22,78 @@ const std::set<std::string>& SamplingStages() {
   return s;
 }
 
-// Least squares y = intercept + slope x, its R^2, and the slope of log y on log x (the
-// exponent of a power law: 1 is linear growth).
+// Least squares y = intercept + slope x and its R^2; the slope of log y on log x (the exponent
+// of a power law; below 1 also when the cost has a fixed part); and in words how y grows.
 struct Fit {
   double intercept = 0, slope = 0, r2 = 0, exponent = 0;
+  std::string growth;
   bool ok = false;
 };
 
-Fit LineFit(const std::vector<double>& x, const std::vector<double>& y) {
-  Fit f;
-  const int n = static_cast<int>(x.size());
-  if (n < 2) return f;
-  auto line = [n](const std::vector<double>& a, const std::vector<double>& b, double* slope,
-                  double* intercept, double* r2) {
-    double ma = 0, mb = 0;
-    for (int i = 0; i < n; ++i) ma += a[i] / n, mb += b[i] / n;
-    double saa = 0, sab = 0, sbb = 0;
-    for (int i = 0; i < n; ++i) {
-      saa += (a[i] - ma) * (a[i] - ma);
-      sab += (a[i] - ma) * (b[i] - mb);
-      sbb += (b[i] - mb) * (b[i] - mb);
-    }
-    if (saa <= 0) return false;
-    *slope = sab / saa;
-    *intercept = mb - *slope * ma;
-    if (r2) *r2 = sbb > 0 ? sab * sab / (saa * sbb) : 1.0;
-    return true;
-  };
-  if (!line(x, y, &f.slope, &f.intercept, &f.r2)) return f;
-  std::vector<double> lx, ly;
+// slope, intercept and R^2 of b on a; false when a is constant.
+bool Line(const std::vector<double>& a, const std::vector<double>& b, double* slope,
+          double* intercept, double* r2) {
+  const int n = static_cast<int>(a.size());
+  double ma = 0, mb = 0;
+  for (int i = 0; i < n; ++i) ma += a[i] / n, mb += b[i] / n;
+  double saa = 0, sab = 0, sbb = 0;
   for (int i = 0; i < n; ++i) {
-    if (x[i] <= 0 || y[i] <= 0) return f;
+    saa += (a[i] - ma) * (a[i] - ma);
+    sab += (a[i] - ma) * (b[i] - mb);
+    sbb += (b[i] - mb) * (b[i] - mb);
+  }
+  if (!(saa > 0)) return false;
+  *slope = sab / saa;
+  *intercept = mb - *slope * ma;
+  *r2 = sbb > 0 ? sab * sab / (saa * sbb) : 1.0;
+  return true;
+}
+
+// In words: "about constant" when the line changes y by less than 10% of its mean over the
+// sweep; "linear" when the line explains 95% of the variance; otherwise the power law's
+// exponent decides (and the figures were noisy or curved).
+Fit FitGrowth(const std::vector<double>& x, const std::vector<double>& y) {
+  Fit f;
+  if (x.size() < 2 || !Line(x, y, &f.slope, &f.intercept, &f.r2)) return f;
+  std::vector<double> lx, ly;
+  for (size_t i = 0; i < x.size(); ++i) {
+    if (!(x[i] > 0) || !(y[i] > 0)) return f;
     lx.push_back(std::log(x[i]));
     ly.push_back(std::log(y[i]));
   }
-  double unused;
-  f.ok = line(lx, ly, &f.exponent, &unused, nullptr);
+  double unused, unused_r2;
+  if (!Line(lx, ly, &f.exponent, &unused, &unused_r2)) return f;
+  const auto [x_min, x_max] = std::minmax_element(x.begin(), x.end());
+  double mean = 0;
+  for (double v : y) mean += v / y.size();
+  if (std::abs(f.slope) * (*x_max - *x_min) < 0.1 * mean) {
+    f.growth = "about constant";
+  } else if (f.r2 >= 0.95) {
+    f.growth = "linear";
+  } else {
+    f.growth = std::string(f.exponent < 0.85   ? "sublinear"
+                           : f.exponent > 1.15 ? "superlinear"
+                                               : "about linear") +
+               " (R^2 below 0.95: noisy or curved)";
+  }
+  f.ok = true;
   return f;
 }
 
-std::string Growth(double exponent) {
-  if (exponent < 0.15) return "about constant";
-  if (exponent < 0.85) return "sublinear";
-  if (exponent <= 1.15) return "linear";
-  return "superlinear";
-}
-
-// "-> Y = a + b per X (R^2 r; log-log slope e: linear)" and its JSON.
+// "-> Y = a + b per X (R^2 r): linear; log-log slope e" and its JSON.
 Json PrintFit(const std::string& y_name, const std::string& x_name, const std::vector<double>& x,
               const std::vector<double>& y, int precision) {
-  const Fit f = LineFit(x, y);
+  const Fit f = FitGrowth(x, y);
   if (!f.ok) return nullptr;
   char line[300];
   std::snprintf(line, sizeof line,
-                "    -> %s = %.*f + %.*f per %s (R^2 %.3f); log-log slope %.2f (1 = linear): %s",
-                y_name.c_str(), precision, f.intercept, precision + 2, f.slope, x_name.c_str(),
-                f.r2, f.exponent, Growth(f.exponent).c_str());
+                "    -> %s = %.*f + %.*f per %s (R^2 %.3f): %s; log-log slope %.2f", y_name.c_str(),
+                precision, f.intercept, precision + 2, f.slope, x_name.c_str(), f.r2,
+                f.growth.c_str(), f.exponent);
   std::cout << line << "\n";
-  return {{"y", y_name},
-          {"x", x_name},
-          {"intercept", f.intercept},
-          {"slope", f.slope},
-          {"r2", f.r2},
-          {"loglog_slope", f.exponent},
-          {"growth", Growth(f.exponent)}};
+  return {{"y", y_name},       {"x", x_name}, {"intercept", f.intercept},
+          {"slope", f.slope},  {"r2", f.r2},  {"loglog_slope", f.exponent},
+          {"growth", f.growth}};
 }
 
 Json Point(const Figures& f) {
