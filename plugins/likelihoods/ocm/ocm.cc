@@ -89,7 +89,7 @@ class OcmLikelihood final : public DecomposedLikelihood {
     // Per-camera accumulators of the decomposition, reused across poses.
     std::vector<double> mod_sum;
     std::vector<int> mod_count;
-    Eigen::VectorXd d_obs_double;
+    std::vector<double> d_obs_double;
   };
 
   std::unique_ptr<Scratch> NewScratch() const override { return std::make_unique<OcmScratch>(); }
@@ -186,10 +186,13 @@ class OcmLikelihood final : public DecomposedLikelihood {
       ++s->mod_count[pi[k].link];
     }
     // Converted once per camera, not once per link.
-    s->d_obs_double = Eigen::Map<const Eigen::VectorXf>(s->d_obs.data(), no).cast<double>();
+    // A buffer that only grows: cameras differ in |O|, and an Eigen vector would reallocate.
+    s->d_obs_double.resize(no);
+    Eigen::Map<Eigen::VectorXd> d_obs_double(s->d_obs_double.data(), no);
+    d_obs_double = Eigen::Map<const Eigen::VectorXf>(s->d_obs.data(), no).cast<double>();
     const EdgePrior& prior = edge_prior(c);
     for (int l = 0; l < L; ++l) {
-      const double a = prior.weights.row(l).dot(s->d_obs_double);
+      const double a = prior.weights.row(l).dot(d_obs_double);
       const double b = s->mod_count[l] > 0 ? s->mod_sum[l] / s->mod_count[l] : mean_mod;
       link_cost[l] = a + b;
     }
