@@ -69,6 +69,57 @@ void MinRow(float* dst, const float* src, int width) {
   for (; x < width; ++x) dst[x] = std::min(dst[x], src[x]);
 }
 
+// RelaxRow that also tells whether any value was lowered.
+bool RelaxRowLowered(float* dst, const float* src, int width, float step) {
+  int x = 0;
+  bool lowered = false;
+#if CV_SIMD128
+  const cv::v_float32x4 vstep = cv::v_setall_f32(step);
+  cv::v_float32x4 any = cv::v_setzero_f32();
+  for (; x + 4 <= width; x += 4) {
+    const cv::v_float32x4 d = cv::v_load(dst + x);
+    const cv::v_float32x4 m = cv::v_min(d, cv::v_load(src + x) + vstep);
+    any = any | (m < d);
+    cv::v_store(dst + x, m);
+  }
+  lowered = cv::v_check_any(cv::v_reinterpret_as_s32(any));
+#endif
+  for (; x < width; ++x) {
+    const float m = std::min(dst[x], src[x] + step);
+    lowered |= m < dst[x];
+    dst[x] = m;
+  }
+  return lowered;
+}
+
+// Orientation relaxation of one pixel row: rows[q] = block + q * width, in place,
+//   DT3(x, q) = min_q' chain(DT_q'(x), circdist(q, q')),  chain(v, k) = v + step + ... + step
+// (k float additions, left to right). FDCM's LMDistanceImage::UpdateCosts gets it with four
+// passes over q (forward with the wrap Q-1 -> 0 twice, then backward twice), min(dst, src +
+// step) each; every value such passes produce is a chain along some walk over the channels,
+// and since rounding is monotonic, min(a, b) + step = min(a + step, b + step) and a longer walk
+// never gives less, so their result is exactly the min over shortest circular paths, which is
+// what these fewer passes produce as well (same floats):
+//  * a forward pass 0 -> Q-1, then its continuation over the wrap, Q-1 -> 0 -> 1 -> ..., which
+//    a shortest path follows for at most floor(Q/2) steps, and which can stop at the first
+//    channel row it leaves unchanged (the passes beyond would then repeat the forward pass);
+//  * the same backwards.
+void RelaxChannels(float* block, int q_count, int width, float step) {
+  if (q_count == 1) return;  // circdist is always 0
+  auto row = [&](int q) { return block + static_cast<size_t>(q) * width; };
+  const int wrap_steps = q_count / 2;
+  for (int q = 1; q < q_count; ++q) RelaxRow(row(q), row(q - 1), width, step);
+  for (int k = 0; k < wrap_steps; ++k) {
+    const int q = k, prev = k == 0 ? q_count - 1 : k - 1;
+    if (!RelaxRowLowered(row(q), row(prev), width, step)) break;
+  }
+  for (int q = q_count - 2; q >= 0; --q) RelaxRow(row(q), row(q + 1), width, step);
+  for (int k = 0; k < wrap_steps; ++k) {
+    const int q = q_count - 1 - k, next = k == 0 ? 0 : q + 1;
+    if (!RelaxRowLowered(row(q), row(next), width, step)) break;
+  }
+}
+
 }  // namespace
 
 double OrientationDistance(double theta_a, double theta_b) {
@@ -246,8 +297,8 @@ std::vector<Fragment> ExtractEdgeFragments(const cv::Mat& image_bgr, const cv::M
   return fragments;
 }
 
-int DirectionalDistanceTransform::Channel(float theta) const {
-  const int q_count = std::max(options_.orientations, 1);
+int DirectionalDistanceTransform::WrappedChannel(float theta) const {
+  const int q_count = std::max(q_count_, 1);
   const double t = WrapOrientation(theta);
   const int q = static_cast<int>(std::floor(t / kPi * q_count));
   return std::min(std::max(q, 0), q_count - 1);
@@ -256,7 +307,11 @@ int DirectionalDistanceTransform::Channel(float theta) const {
 DirectionalDistanceTransform::DirectionalDistanceTransform(const std::vector<Fragment>& fragments,
                                                            int width, int height,
                                                            const DistanceTransformOptions& options)
-    : width_(width), height_(height), options_(options) {
+    : width_(width),
+      height_(height),
+      options_(options),
+      q_count_(options.orientations),
+      tau_(static_cast<float>(options.truncation)) {
   if (width < 0 || height < 0) {
     throw std::invalid_argument("DirectionalDistanceTransform: negative image size");
   }
@@ -268,7 +323,7 @@ DirectionalDistanceTransform::DirectionalDistanceTransform(const std::vector<Fra
         "DirectionalDistanceTransform: need truncation > 0 and lambda_step >= 0");
   }
   const int q_count = options.orientations;
-  const float tau = static_cast<float>(options.truncation);
+  const float tau = tau_;
   const float step = static_cast<float>(options.lambda_step);
 
   // Bucket the fragments' (rounded) pixels by channel; pixels outside the image are ignored.
@@ -280,8 +335,6 @@ DirectionalDistanceTransform::DirectionalDistanceTransform(const std::vector<Fra
                                                                static_cast<int>(ry));
   }
 
-  channels_.resize(static_cast<size_t>(q_count));
-
   // Per-channel truncated Euclidean DT, DT_q(x) = min(tau, min_f |x - f|). Two exact ways:
   //  * cv::distanceTransform(DIST_L2, DIST_MASK_PRECISE) on the fragments' bounding box grown
   //    by tau + 1: only there can DT_q be below tau, and the box holds every zero of the
@@ -290,10 +343,9 @@ DirectionalDistanceTransform::DirectionalDistanceTransform(const std::vector<Fra
   //    tau^2 instead of ~ box area * (cost of a DT pixel), far cheaper for the sparse channels
   //    of ~1000 fragments spread over Q = 60 channels.
   // The disc holds float(sqrt(double(dx^2 + dy^2))), the correctly rounded Euclidean distance,
-  // which is what DIST_MASK_PRECISE returns as well (checked bit for bit on 656x490 images), so
-  // the choice only affects speed. Channels are independent, so running them in parallel is
-  // bit-identical to a serial loop (allocation and the tau fill, i.e. first touch of Q*W*H
-  // floats, are parallel as well).
+  // which is what DIST_MASK_PRECISE returns as well (checked bit for bit on 656x490 images);
+  // the choice per channel is still the same as it always was, so that not even a difference
+  // there could change a value.
   const int radius = static_cast<int>(std::ceil(options.truncation));
   const int margin = radius + 1;
   const int side = 2 * radius + 1;
@@ -316,74 +368,112 @@ DirectionalDistanceTransform::DirectionalDistanceTransform(const std::vector<Fra
   // conservative, since a wrong choice is only slower, never different).
   constexpr int64_t kDtPixelCost = 8;
 
-  cv::parallel_for_(cv::Range(0, q_count), [&](const cv::Range& range) {
-    for (int q = range.start; q < range.end; ++q) {
-      cv::Mat& channel = channels_[static_cast<size_t>(q)];
-      channel = cv::Mat(height, width, CV_32F, cv::Scalar(tau));
-      const auto& pts = points[static_cast<size_t>(q)];
-      if (pts.empty()) continue;  // an empty channel is tau everywhere
-      int x0 = width, y0 = height, x1 = -1, y1 = -1;
+  // Per image row, the columns where some channel can be below tau: [lo, hi].
+  std::vector<int> lo(static_cast<size_t>(height), width), hi(static_cast<size_t>(height), -1);
+  // Stamped fragments by row, with their channel; densely covered channels get their DT here.
+  struct Stamp {
+    int x, q;
+  };
+  std::vector<std::vector<Stamp>> stamps(static_cast<size_t>(height));
+  struct DenseChannel {
+    int q;
+    cv::Rect roi;
+    cv::Mat dt;  // min(tau, distanceTransform) on roi
+  };
+  std::vector<DenseChannel> dense;
+  for (int q = 0; q < q_count; ++q) {
+    const auto& pts = points[static_cast<size_t>(q)];
+    if (pts.empty()) continue;  // an empty channel is tau everywhere
+    int x0 = width, y0 = height, x1 = -1, y1 = -1;
+    for (const cv::Point& p : pts) {
+      x0 = std::min(x0, p.x), y0 = std::min(y0, p.y);
+      x1 = std::max(x1, p.x), y1 = std::max(y1, p.y);
+    }
+    const cv::Rect roi(
+        cv::Point(std::max(x0 - margin, 0), std::max(y0 - margin, 0)),
+        cv::Point(std::min(x1 + margin + 1, width), std::min(y1 + margin + 1, height)));
+    if (static_cast<int64_t>(pts.size()) * disc_area <= kDtPixelCost * roi.area()) {
       for (const cv::Point& p : pts) {
-        x0 = std::min(x0, p.x), y0 = std::min(y0, p.y);
-        x1 = std::max(x1, p.x), y1 = std::max(y1, p.y);
-      }
-      const cv::Rect roi(
-          cv::Point(std::max(x0 - margin, 0), std::max(y0 - margin, 0)),
-          cv::Point(std::min(x1 + margin + 1, width), std::min(y1 + margin + 1, height)));
-      if (static_cast<int64_t>(pts.size()) * disc_area <= kDtPixelCost * roi.area()) {
-        for (const cv::Point& p : pts) {
-          for (int dy = std::max(-radius, -p.y); dy <= std::min(radius, height - 1 - p.y); ++dy) {
-            const int hw = half_width[dy + radius];
-            const int xa = std::max(p.x - hw, 0), xb = std::min(p.x + hw, width - 1);
-            if (xa > xb) continue;
-            MinRow(channel.ptr<float>(p.y + dy) + xa,
-                   &disc[static_cast<size_t>((dy + radius) * side + (xa - p.x) + radius)],
-                   xb - xa + 1);
-          }
+        stamps[static_cast<size_t>(p.y)].push_back({p.x, q});
+        for (int dy = std::max(-radius, -p.y); dy <= std::min(radius, height - 1 - p.y); ++dy) {
+          const int hw = half_width[dy + radius];
+          if (hw < 0) continue;
+          lo[p.y + dy] = std::min(lo[p.y + dy], std::max(p.x - hw, 0));
+          hi[p.y + dy] = std::max(hi[p.y + dy], std::min(p.x + hw, width - 1));
         }
-      } else {
-        cv::Mat binary(roi.size(), CV_8U, cv::Scalar(255));  // DT measures distance to zeros
-        for (const cv::Point& p : pts) binary.at<uint8_t>(p.y - roi.y, p.x - roi.x) = 0;
-        cv::Mat dt;
-        cv::distanceTransform(binary, dt, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
-        cv::Mat target = channel(roi);
-        cv::min(dt, tau, target);
       }
+    } else {
+      DenseChannel d{q, roi, cv::Mat()};
+      cv::Mat binary(roi.size(), CV_8U, cv::Scalar(255));  // DT measures distance to zeros
+      for (const cv::Point& p : pts) binary.at<uint8_t>(p.y - roi.y, p.x - roi.x) = 0;
+      cv::Mat dt;
+      cv::distanceTransform(binary, dt, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+      cv::min(dt, tau, d.dt);
+      // The span covers whatever the DT put below tau, whether or not it is exactly Euclidean.
+      for (int y = 0; y < roi.height; ++y) {
+        const float* r = d.dt.ptr<float>(y);
+        int a = 0, b = roi.width - 1;
+        while (a <= b && !(r[a] < tau)) ++a;
+        while (b >= a && !(r[b] < tau)) --b;
+        if (a > b) continue;
+        lo[roi.y + y] = std::min(lo[roi.y + y], roi.x + a);
+        hi[roi.y + y] = std::max(hi[roi.y + y], roi.x + b);
+      }
+      dense.push_back(std::move(d));
     }
-  });
+  }
 
-  // Orientation relaxation DT3(x,q) = min_q' DT_q'(x) + step * circdist(q,q') as in FDCM's
-  // LMDistanceImage::UpdateCosts: a forward pass over q (with the wrap q=Q-1 -> 0) run twice
-  // gives the exact minimum over forward circular paths, two backward passes add the other
-  // direction. Instead of FDCM's per-pixel gather over Q images, each pass runs over whole
-  // rows (contiguous, SIMD); one image row of all Q channels (Q*W floats) stays in cache.
-  // Rows are independent, so parallelising over them is bit-identical.
-  // FDCM's final clamp at tau is a no-op here: every DT_q is already <= tau and the passes only
-  // ever lower values, so it is skipped.
-  if (q_count == 1) return;  // circdist is always 0
-  cv::parallel_for_(cv::Range(0, height), [&](const cv::Range& range) {
-    std::vector<float*> rows(static_cast<size_t>(q_count));
+  // Stored rows [row0_, row1_): the first to the last row with a non-empty span.
+  row0_ = 0;
+  while (row0_ < height && hi[row0_] < lo[row0_]) ++row0_;
+  row1_ = height;
+  while (row1_ > row0_ && hi[row1_ - 1] < lo[row1_ - 1]) --row1_;
+  spans_.resize(static_cast<size_t>(row1_ - row0_));
+  size_t total = 0;
+  for (int y = row0_; y < row1_; ++y) {
+    Span& s = spans_[static_cast<size_t>(y - row0_)];
+    if (hi[y] >= lo[y]) s.x0 = lo[y], s.x1 = hi[y] + 1;
+    s.offset = total;
+    total += static_cast<size_t>(q_count) * static_cast<size_t>(s.x1 - s.x0);
+  }
+  if (total == 0) return;
+  // Not value-initialised: every float is written below.
+  data_ = std::shared_ptr<float[]>(new float[total]);
+
+  // Row by row: the Q channel rows of an image row are built (tau, the dense channels' DT, the
+  // stamped discs) and relaxed while they are in cache. Rows are independent, so running them
+  // in parallel is bit-identical to a serial loop.
+  cv::parallel_for_(cv::Range(row0_, row1_), [&](const cv::Range& range) {
     for (int y = range.start; y < range.end; ++y) {
-      for (int q = 0; q < q_count; ++q) rows[q] = channels_[static_cast<size_t>(q)].ptr<float>(y);
-      for (int rep = 0; rep < 2; ++rep) {
-        RelaxRow(rows[0], rows[q_count - 1], width, step);
-        for (int q = 1; q < q_count; ++q) RelaxRow(rows[q], rows[q - 1], width, step);
+      const Span& s = spans_[static_cast<size_t>(y - row0_)];
+      const int w = s.x1 - s.x0;
+      if (w == 0) continue;
+      float* block = data_.get() + s.offset;
+      std::fill(block, block + static_cast<size_t>(q_count) * w, tau);
+      for (const DenseChannel& d : dense) {
+        if (y < d.roi.y || y >= d.roi.y + d.roi.height) continue;
+        // The span holds every column of this row where d.dt < tau.
+        const int a = std::max(d.roi.x, s.x0), b = std::min(d.roi.x + d.roi.width, s.x1);
+        if (a < b) {
+          MinRow(block + static_cast<size_t>(d.q) * w + (a - s.x0),
+                 d.dt.ptr<float>(y - d.roi.y) + (a - d.roi.x), b - a);
+        }
       }
-      for (int rep = 0; rep < 2; ++rep) {
-        RelaxRow(rows[q_count - 1], rows[0], width, step);
-        for (int q = q_count - 1; q > 0; --q) RelaxRow(rows[q - 1], rows[q], width, step);
+      for (int fy = std::max(y - radius, 0); fy <= std::min(y + radius, height - 1); ++fy) {
+        const int dy = y - fy;
+        const int hw = half_width[dy + radius];
+        if (hw < 0) continue;
+        for (const Stamp& p : stamps[static_cast<size_t>(fy)]) {
+          // Inside the span by construction of lo/hi.
+          const int xa = std::max(p.x - hw, 0), xb = std::min(p.x + hw, width - 1);
+          MinRow(block + static_cast<size_t>(p.q) * w + (xa - s.x0),
+                 &disc[static_cast<size_t>((dy + radius) * side + (xa - p.x) + radius)],
+                 xb - xa + 1);
+        }
       }
+      RelaxChannels(block, q_count, w, step);
     }
   });
-}
-
-float DirectionalDistanceTransform::Lookup(float x, float y, float theta) const {
-  const float tau = static_cast<float>(options_.truncation);
-  const double rx = RoundPixel(x), ry = RoundPixel(y);
-  // Written so that NaN coordinates also fall outside.
-  if (channels_.empty() || !(rx >= 0 && ry >= 0 && rx < width_ && ry < height_)) return tau;
-  return channels_[static_cast<size_t>(Channel(theta))].at<float>(static_cast<int>(ry),
-                                                                  static_cast<int>(rx));
 }
 
 }  // namespace mocap

@@ -5,8 +5,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <iostream>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 #include <random>
 #include <stdexcept>
@@ -183,6 +186,342 @@ TEST(DirectionalDistanceTransformTest, ThreadInvariance) {
       }
     }
   }
+}
+
+// --- The directional DT as it was before it stored only the pixels near fragments: full-image
+// channels, the four-pass relaxation, fmod in every channel lookup. Kept verbatim (minus the
+// choice comments) as the reference the current one must equal bit for bit. ---
+namespace reference {
+
+float WrapOrientation(double theta) {
+  double t = std::fmod(theta, kPi);
+  if (t < 0.0) t += kPi;
+  float f = static_cast<float>(t);
+  if (!(f < static_cast<float>(kPi))) f = 0.f;
+  return f;
+}
+
+double RoundPixel(double v) { return std::floor(v + 0.5); }
+
+int Channel(float theta, int orientations) {
+  const int q_count = std::max(orientations, 1);
+  const double t = WrapOrientation(theta);
+  const int q = static_cast<int>(std::floor(t / kPi * q_count));
+  return std::min(std::max(q, 0), q_count - 1);
+}
+
+void RelaxRow(float* dst, const float* src, int width, float step) {
+  for (int x = 0; x < width; ++x) dst[x] = std::min(dst[x], src[x] + step);
+}
+
+class DirectionalDT {
+ public:
+  DirectionalDT(const std::vector<Fragment>& fragments, int width, int height,
+                const DistanceTransformOptions& options)
+      : width_(width), height_(height), options_(options) {
+    const int q_count = options.orientations;
+    const float tau = static_cast<float>(options.truncation);
+    const float step = static_cast<float>(options.lambda_step);
+    std::vector<std::vector<cv::Point>> points(static_cast<size_t>(q_count));
+    for (const Fragment& f : fragments) {
+      const double rx = RoundPixel(f.x), ry = RoundPixel(f.y);
+      if (!(rx >= 0 && ry >= 0 && rx < width && ry < height)) continue;
+      points[static_cast<size_t>(Channel(f.theta, q_count))].emplace_back(static_cast<int>(rx),
+                                                                          static_cast<int>(ry));
+    }
+    channels_.resize(static_cast<size_t>(q_count));
+    const int radius = static_cast<int>(std::ceil(options.truncation));
+    const int margin = radius + 1;
+    const int side = 2 * radius + 1;
+    const double tau2 = options.truncation * options.truncation;
+    std::vector<float> disc(static_cast<size_t>(side) * side);
+    std::vector<int> half_width(static_cast<size_t>(side), -1);
+    int64_t disc_area = 0;
+    for (int dy = -radius; dy <= radius; ++dy) {
+      for (int dx = -radius; dx <= radius; ++dx) {
+        const double d2 = static_cast<double>(dx) * dx + static_cast<double>(dy) * dy;
+        disc[static_cast<size_t>((dy + radius) * side + dx + radius)] =
+            static_cast<float>(std::sqrt(d2));
+        if (d2 < tau2) half_width[dy + radius] = std::max(half_width[dy + radius], std::abs(dx));
+      }
+      disc_area += 2 * half_width[dy + radius] + 1;
+    }
+    constexpr int64_t kDtPixelCost = 8;
+    for (int q = 0; q < q_count; ++q) {
+      cv::Mat& channel = channels_[static_cast<size_t>(q)];
+      channel = cv::Mat(height, width, CV_32F, cv::Scalar(tau));
+      const auto& pts = points[static_cast<size_t>(q)];
+      if (pts.empty()) continue;
+      int x0 = width, y0 = height, x1 = -1, y1 = -1;
+      for (const cv::Point& p : pts) {
+        x0 = std::min(x0, p.x), y0 = std::min(y0, p.y);
+        x1 = std::max(x1, p.x), y1 = std::max(y1, p.y);
+      }
+      const cv::Rect roi(
+          cv::Point(std::max(x0 - margin, 0), std::max(y0 - margin, 0)),
+          cv::Point(std::min(x1 + margin + 1, width), std::min(y1 + margin + 1, height)));
+      if (static_cast<int64_t>(pts.size()) * disc_area <= kDtPixelCost * roi.area()) {
+        ++stamped_;
+        for (const cv::Point& p : pts) {
+          for (int dy = std::max(-radius, -p.y); dy <= std::min(radius, height - 1 - p.y); ++dy) {
+            const int hw = half_width[dy + radius];
+            const int xa = std::max(p.x - hw, 0), xb = std::min(p.x + hw, width - 1);
+            float* row = channel.ptr<float>(p.y + dy);
+            const float* d = &disc[static_cast<size_t>((dy + radius) * side + (xa - p.x) + radius)];
+            for (int x = xa; x <= xb; ++x) row[x] = std::min(row[x], d[x - xa]);
+          }
+        }
+      } else {
+        ++dense_;
+        cv::Mat binary(roi.size(), CV_8U, cv::Scalar(255));
+        for (const cv::Point& p : pts) binary.at<uint8_t>(p.y - roi.y, p.x - roi.x) = 0;
+        cv::Mat dt;
+        cv::distanceTransform(binary, dt, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+        cv::Mat target = channel(roi);
+        cv::min(dt, tau, target);
+      }
+    }
+    if (q_count == 1) return;
+    std::vector<float*> rows(static_cast<size_t>(q_count));
+    for (int y = 0; y < height; ++y) {
+      for (int q = 0; q < q_count; ++q) rows[q] = channels_[static_cast<size_t>(q)].ptr<float>(y);
+      for (int rep = 0; rep < 2; ++rep) {
+        RelaxRow(rows[0], rows[q_count - 1], width, step);
+        for (int q = 1; q < q_count; ++q) RelaxRow(rows[q], rows[q - 1], width, step);
+      }
+      for (int rep = 0; rep < 2; ++rep) {
+        RelaxRow(rows[q_count - 1], rows[0], width, step);
+        for (int q = q_count - 1; q > 0; --q) RelaxRow(rows[q - 1], rows[q], width, step);
+      }
+    }
+  }
+
+  float Lookup(float x, float y, float theta) const {
+    const float tau = static_cast<float>(options_.truncation);
+    const double rx = RoundPixel(x), ry = RoundPixel(y);
+    if (channels_.empty() || !(rx >= 0 && ry >= 0 && rx < width_ && ry < height_)) return tau;
+    return channels_[static_cast<size_t>(Channel(theta, options_.orientations))].at<float>(
+        static_cast<int>(ry), static_cast<int>(rx));
+  }
+  int stamped() const { return stamped_; }
+  int dense() const { return dense_; }
+
+ private:
+  int width_, height_;
+  DistanceTransformOptions options_;
+  std::vector<cv::Mat> channels_;
+  int stamped_ = 0, dense_ = 0;
+};
+
+}  // namespace reference
+
+// Bit patterns, so that a test failure shows -0 vs 0 or NaN payloads too.
+uint32_t Bits(float f) {
+  uint32_t u;
+  std::memcpy(&u, &f, sizeof u);
+  return u;
+}
+
+// Thetas that stress the channel function: both sides of every channel boundary (a few floats
+// each way), 0, -0, just below and above pi, multiples of pi, negative, huge, inf, NaN.
+std::vector<float> ChannelTestThetas(int q_count) {
+  std::vector<float> thetas = {0.f,
+                               -0.f,
+                               static_cast<float>(kPi),
+                               std::nextafter(static_cast<float>(kPi), 0.f),
+                               std::nextafter(static_cast<float>(kPi), 10.f),
+                               static_cast<float>(2 * kPi),
+                               static_cast<float>(-kPi),
+                               -1e-30f,
+                               1e-30f,
+                               std::numeric_limits<float>::denorm_min(),
+                               -std::numeric_limits<float>::denorm_min(),
+                               1e30f,
+                               -1e30f,
+                               std::numeric_limits<float>::max(),
+                               std::numeric_limits<float>::infinity(),
+                               -std::numeric_limits<float>::infinity(),
+                               std::numeric_limits<float>::quiet_NaN()};
+  for (int q = 0; q <= q_count; ++q) {
+    for (const double period : {0.0, kPi, -kPi, 3 * kPi}) {
+      float t = static_cast<float>(q * kPi / q_count + period);
+      for (int k = 0; k < 6; ++k) t = std::nextafter(t, -100.f);
+      for (int k = 0; k < 13; ++k, t = std::nextafter(t, 100.f)) thetas.push_back(t);
+    }
+  }
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<float> in_range(0.f, static_cast<float>(kPi));
+  std::uniform_real_distribution<float> wide(-20.f, 20.f);
+  for (int i = 0; i < 20000; ++i) thetas.push_back(in_range(rng));
+  for (int i = 0; i < 5000; ++i) thetas.push_back(wide(rng));
+  return thetas;
+}
+
+TEST(DirectionalDistanceTransformTest, ChannelEqualsTheWrappedReference) {
+  for (const int q_count : {1, 2, 7, 60, 180}) {
+    DistanceTransformOptions options;
+    options.orientations = q_count;
+    const DirectionalDistanceTransform dt({}, 4, 4, options);
+    for (const float theta : ChannelTestThetas(q_count)) {
+      ASSERT_EQ(dt.Channel(theta), reference::Channel(theta, q_count))
+          << "Q=" << q_count << " theta=" << theta << " bits=" << Bits(theta);
+    }
+  }
+}
+
+// Positions around, on and off the image and the stored region: every pixel centre, offsets
+// that round either way (0.5 exactly rounds up), the image border +-0.5, far away, NaN, inf.
+std::vector<cv::Point2f> LookupTestPositions(int width, int height, int grid_step) {
+  std::vector<cv::Point2f> positions;
+  for (int y = -2; y < height + 2; y += grid_step) {
+    for (int x = -2; x < width + 2; x += grid_step) positions.emplace_back(x, y);
+  }
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float inf = std::numeric_limits<float>::infinity();
+  const float w = static_cast<float>(width), h = static_cast<float>(height);
+  const float edges[] = {-0.5f,
+                         std::nextafter(-0.5f, -1.f),
+                         std::nextafter(-0.5f, 0.f),
+                         -0.f,
+                         0.49999997f,
+                         0.5f,
+                         w - 0.5f,
+                         std::nextafter(w - 0.5f, 0.f),
+                         w - 1.f,
+                         h - 0.5f,
+                         std::nextafter(h - 0.5f, 0.f),
+                         h - 1.f,
+                         1e9f,
+                         -1e9f,
+                         nan,
+                         inf,
+                         -inf};
+  for (const float a : edges) {
+    for (const float b : edges) positions.emplace_back(a, b);
+    positions.emplace_back(a, h / 2), positions.emplace_back(w / 2, a);
+  }
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<float> ux(-40.f, w + 40.f), uy(-40.f, h + 40.f);
+  for (int i = 0; i < 20000; ++i) positions.emplace_back(ux(rng), uy(rng));
+  // Exactly half-way between pixels, where rounding decides.
+  std::uniform_int_distribution<int> ix(-1, width), iy(-1, height);
+  for (int i = 0; i < 5000; ++i) positions.emplace_back(ix(rng) + 0.5f, iy(rng) - 0.5f);
+  return positions;
+}
+
+// The current DT equals the reference at every pixel centre and channel, and at the positions
+// and thetas above; returns how many lookups were below tau (so a test is not vacuous).
+int64_t ExpectEqualsReference(const std::vector<Fragment>& fragments, int width, int height,
+                              const DistanceTransformOptions& options, int grid_step,
+                              int* dense_channels) {
+  const DirectionalDistanceTransform dt(fragments, width, height, options);
+  const reference::DirectionalDT ref(fragments, width, height, options);
+  *dense_channels = ref.dense();
+  const float tau = static_cast<float>(options.truncation);
+  int64_t below_tau = 0;
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) {
+      for (int q = 0; q < options.orientations; ++q) {
+        const float theta = static_cast<float>((q + 0.5) * kPi / options.orientations);
+        const float got = dt.Lookup(x, y, theta), want = ref.Lookup(x, y, theta);
+        if (Bits(got) != Bits(want)) {
+          ADD_FAILURE() << "x=" << x << " y=" << y << " q=" << q << ": " << got << " vs " << want;
+          return below_tau;
+        }
+        below_tau += want < tau;
+      }
+    }
+  }
+  const std::vector<float> thetas = ChannelTestThetas(options.orientations);
+  size_t k = 0;
+  for (const cv::Point2f& p : LookupTestPositions(width, height, grid_step)) {
+    for (int j = 0; j < 3; ++j, k = (k + 7919) % thetas.size()) {
+      const float got = dt.Lookup(p.x, p.y, thetas[k]), want = ref.Lookup(p.x, p.y, thetas[k]);
+      if (Bits(got) != Bits(want)) {
+        ADD_FAILURE() << "x=" << p.x << " y=" << p.y << " theta=" << thetas[k] << ": " << got
+                      << " vs " << want;
+        return below_tau;
+      }
+    }
+  }
+  return below_tau;
+}
+
+// A person-like foreground (head, torso, arms, legs) on a textured background, through the
+// real feature pipeline.
+std::vector<Fragment> SyntheticPersonFragments(int width, int height, int max_fragments) {
+  cv::RNG rng(99);
+  cv::Mat background(height, width, CV_8UC3);
+  rng.fill(background, cv::RNG::UNIFORM, cv::Scalar::all(70), cv::Scalar::all(130));
+  cv::Mat image = background.clone();
+  const cv::Scalar shirt(40, 60, 200), skin(120, 170, 230), trousers(90, 40, 30);
+  const int cx = width / 2, top = height / 8;
+  cv::circle(image, {cx, top + 20}, 18, skin, cv::FILLED);
+  cv::ellipse(image, {cx, top + 100}, {35, 65}, 0, 0, 360, shirt, cv::FILLED);
+  cv::line(image, {cx - 30, top + 60}, {cx - 95, top + 120}, shirt, 14);
+  cv::line(image, {cx + 30, top + 60}, {cx + 70, top + 150}, shirt, 14);
+  cv::line(image, {cx - 15, top + 160}, {cx - 40, height - 20}, trousers, 20);
+  cv::line(image, {cx + 15, top + 160}, {cx + 25, height - 10}, trousers, 20);
+  cv::rectangle(image, {cx - 10, top + 80}, {cx + 10, top + 120}, cv::Scalar(250, 250, 250),
+                cv::FILLED);  // interior edges for the appearance fragments
+  const cv::Mat mask = ExtractForeground(image, background, ForegroundOptions());
+  EdgeOptions options;
+  options.max_fragments = max_fragments;
+  return ExtractEdgeFragments(image, mask, options);
+}
+
+TEST(DirectionalDistanceTransformTest, EqualsTheFullImageReferenceOnAPerson) {
+  const int width = 240, height = 200;
+  const std::vector<Fragment> fragments = SyntheticPersonFragments(width, height, 1000);
+  ASSERT_GT(fragments.size(), 500u);
+  const DistanceTransformOptions options;  // Q = 60, lambda 0.5, tau 30
+  int dense = 0;
+  const int64_t below = ExpectEqualsReference(fragments, width, height, options, 1, &dense);
+  // Not vacuous: much is below tau, but not all (the person leaves room outside the region).
+  EXPECT_GT(below, int64_t{width} * height * 10);
+  EXPECT_LT(below, int64_t{width} * height * options.orientations * 9 / 10);
+}
+
+TEST(DirectionalDistanceTransformTest, EqualsTheReferenceWithDenseChannelsAndOddOptions) {
+  const int width = 90, height = 70;
+  // Two straight edges of one orientation make their channel dense (the distanceTransform
+  // path), plus scattered fragments, some off the image or NaN.
+  std::vector<Fragment> fragments = RandomFragments(40, width, height, 31);
+  for (int y = 10; y < 60; ++y) {
+    fragments.push_back({30.f, static_cast<float>(y), static_cast<float>(kPi / 2), -1});
+    fragments.push_back({31.4f, y + 0.2f, static_cast<float>(kPi / 2) + 0.001f, -1});
+  }
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  fragments.push_back({nan, 5.f, 0.3f, -1});
+  fragments.push_back({5.f, 5.f, nan, -1});  // NaN theta: channel 0
+  fragments.push_back({7.f, 60.f, -2.f, -1});
+  fragments.push_back({-0.5f, 3.f, 10.f, -1});   // rounds to 0: inside
+  fragments.push_back({89.5f, 3.f, 1.f, -1});    // rounds to 90: outside
+  fragments.push_back({-0.51f, 3.f, 1.f, -1});   // outside
+  fragments.push_back({1e20f, 1e20f, 1.f, -1});  // far outside
+  struct Case {
+    int q;
+    double lambda, tau;
+  };
+  int total_dense = 0;
+  for (const Case& c : {Case{60, 0.5, 30}, Case{7, 1.5, 12.5}, Case{8, 0.0, 10}, Case{1, 0.5, 9},
+                        Case{2, 3.0, 20}, Case{5, 0.3, 4.2}, Case{180, 0.05, 30}}) {
+    DistanceTransformOptions options;
+    options.orientations = c.q;
+    options.lambda_step = c.lambda;
+    options.truncation = c.tau;
+    int dense = 0;
+    const int64_t below = ExpectEqualsReference(fragments, width, height, options, 3, &dense);
+    EXPECT_GT(below, 0) << "Q=" << c.q;
+    total_dense += dense;
+  }
+  EXPECT_GT(total_dense, 3);  // the distanceTransform path was exercised
+  // No fragment at all, or none inside the image: tau everywhere.
+  int dense = 0;
+  EXPECT_EQ(ExpectEqualsReference({}, width, height, DistanceTransformOptions(), 5, &dense), 0);
+  EXPECT_EQ(ExpectEqualsReference({{-5.f, 3.f, 1.f, -1}}, width, height, DistanceTransformOptions(),
+                                  5, &dense),
+            0);
 }
 
 double IoU(const cv::Mat& a, const cv::Mat& b) {

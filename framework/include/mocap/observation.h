@@ -2,7 +2,9 @@
 // directional distance transform used by oriented chamfer matching (docs/method.md §3).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
+#include <memory>
 #include <opencv2/core.hpp>
 #include <vector>
 
@@ -64,23 +66,64 @@ struct DistanceTransformOptions {
 //   DT_q(x) = Euclidean distance to the nearest fragment in channel q, truncated at tau;
 //   DT3(x, q) = min_q' DT_q'(x) + lambda_step * circdist(q, q'),
 // built once per frame and camera so that a model fragment's distance is one lookup.
+//
+// Every channel is tau at a pixel with no fragment (of any channel) closer than tau: DT_q is tau
+// there, and the relaxation only adds steps. So only the pixels within tau of some fragment are
+// stored, as one span [x0, x1) per image row (the row's extent of the fragments' tau-discs), and
+// a lookup anywhere else returns tau. A stored row keeps its Q channels side by side, which is
+// what the relaxation runs over; a lookup touches one float of it.
 class DirectionalDistanceTransform {
  public:
   DirectionalDistanceTransform() = default;
   DirectionalDistanceTransform(const std::vector<Fragment>& fragments, int width, int height,
                                const DistanceTransformOptions& options);
 
-  // DT3 at the nearest pixel and orientation channel, px. Outside the image: the truncation tau.
-  float Lookup(float x, float y, float theta) const;
-  int Channel(float theta) const;
+  // DT3 at the nearest pixel (round half up) and orientation channel, px. Outside the image (or
+  // at a NaN position): the truncation tau.
+  float Lookup(float x, float y, float theta) const {
+    // The pixel is floor(v + 0.5) in double; for an integer bound a, floor(t) >= a iff t >= a
+    // and floor(t) < a iff t < a, so the bounds are checked on t itself. NaN fails both.
+    const double ty = static_cast<double>(y) + 0.5;
+    if (!(ty >= row0_ && ty < row1_)) return tau_;
+    const Span& span = spans_[static_cast<size_t>(static_cast<int>(ty) - row0_)];
+    const double tx = static_cast<double>(x) + 0.5;
+    if (!(tx >= span.x0 && tx < span.x1)) return tau_;
+    const size_t q = static_cast<size_t>(Channel(theta));
+    return data_[span.offset + q * static_cast<size_t>(span.x1 - span.x0) +
+                 static_cast<size_t>(static_cast<int>(tx) - span.x0)];
+  }
+  // Orientation channel floor(theta' / pi * Q) of theta' = theta mod pi, clamped to [0, Q).
+  int Channel(float theta) const {
+    // theta in [0, pi) (model and observed fragments are): the wrap is the identity (fmod of a
+    // value in [0, pi) is exact), so the same double expression without it gives the same q.
+    if (theta >= 0.f && theta < kPiFloat) {
+      return std::min(static_cast<int>(static_cast<double>(theta) / kPi * q_count_), q_count_ - 1);
+    }
+    return WrappedChannel(theta);
+  }
   int width() const { return width_; }
   int height() const { return height_; }
   const DistanceTransformOptions& options() const { return options_; }
 
  private:
+  static constexpr double kPi = 3.14159265358979323846;
+  // The smallest float above pi: the floats below it are exactly those below pi.
+  static constexpr float kPiFloat = static_cast<float>(kPi);
+
+  // One stored image row: pixels [x0, x1), channel q at data_[offset + q * (x1 - x0)].
+  struct Span {
+    int x0 = 0, x1 = 0;
+    size_t offset = 0;
+  };
+  int WrappedChannel(float theta) const;
+
   int width_ = 0, height_ = 0;
   DistanceTransformOptions options_;
-  std::vector<cv::Mat> channels_;  // Q images of CV_32F, DT3
+  int q_count_ = options_.orientations;
+  float tau_ = static_cast<float>(options_.truncation);
+  int row0_ = 0, row1_ = 0;  // stored rows [row0_, row1_), spans_[y - row0_]
+  std::vector<Span> spans_;
+  std::shared_ptr<float[]> data_;  // DT3 of the spans; immutable once built, so copies share it
 };
 
 }  // namespace mocap
