@@ -2,9 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <random>
+#include <vector>
 
 #include "mocap/observation.h"
 
@@ -103,6 +106,115 @@ TEST(EdgePrior, FragmentsAreDistancesThenTheSoftmax) {
   EXPECT_EQ(a.label_prob, b.label_prob);
   EXPECT_EQ(a.weights, b.weights);
   EXPECT_EQ(a.label_mass, b.label_mass);
+}
+
+// ComputeEdgePrior as it was before the D_occ sum became conditional and the minima SIMD: the
+// reference the current one must equal bit for bit.
+EdgePrior ReferenceEdgePrior(const std::vector<Fragment>& observed,
+                             const std::vector<Fragment>& model, int num_links, double lambda,
+                             double temperature) {
+  const int no = static_cast<int>(observed.size());
+  const int L = num_links;
+  Eigen::MatrixXd d = Eigen::MatrixXd::Constant(no, L, std::numeric_limits<double>::infinity());
+  std::vector<bool> present(L, false);
+  for (const Fragment& p : model) present[p.link] = true;
+  double all_pairs = 0;
+  for (int i = 0; i < no; ++i) {
+    for (const Fragment& p : model) {
+      const double dx = observed[i].x - p.x, dy = observed[i].y - p.y;
+      double dt = std::fmod(std::fabs(double(observed[i].theta) - double(p.theta)), M_PI);
+      dt = std::min(dt, M_PI - dt);
+      const double dp = std::sqrt(dx * dx + dy * dy) + lambda * dt;
+      all_pairs += dp;
+      d(i, p.link) = std::min(d(i, p.link), dp);
+    }
+  }
+  const double d_occ = (no > 0 && !model.empty()) ? all_pairs / (double(no) * model.size()) : 0.0;
+  for (int l = 0; l < L; ++l) {
+    if (!present[l]) d.col(l).setConstant(d_occ);
+  }
+  return EdgePriorFromDistances(d, temperature);
+}
+
+bool SameBits(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
+  return a.rows() == b.rows() && a.cols() == b.cols() &&
+         std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0;
+}
+
+void ExpectEqualsReference(const std::vector<Fragment>& obs, const std::vector<Fragment>& model,
+                           int L, const char* what) {
+  for (const double lambda : {9.5, 0.0, 0.31}) {
+    const EdgePrior a = ComputeEdgePrior(obs, model, L, lambda, 15.0);
+    const EdgePrior b = ReferenceEdgePrior(obs, model, L, lambda, 15.0);
+    EXPECT_TRUE(SameBits(a.label_prob, b.label_prob)) << what << " lambda " << lambda;
+    EXPECT_TRUE(SameBits(a.weights, b.weights)) << what << " lambda " << lambda;
+    EXPECT_TRUE(SameBits(a.label_mass, b.label_mass)) << what << " lambda " << lambda;
+  }
+}
+
+// Person-sized sets (|O| ~ 1000, |Pi| ~ 750 over 10 links) at random positions and
+// orientations in [0, pi), with and without occluded links, and odd sizes for the SIMD tails.
+TEST(EdgePrior, EqualsTheBruteForceReferenceBitForBit) {
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<float> ux(100.f, 500.f), uy(20.f, 470.f);
+  std::uniform_real_distribution<float> ut(0.f, static_cast<float>(M_PI));
+  const int L = 10;
+  auto random_set = [&](int n, int links) {
+    std::vector<Fragment> f(static_cast<size_t>(n));
+    for (int k = 0; k < n; ++k) {
+      f[k] = {ux(rng), uy(rng), ut(rng), links > 0 ? k % links : -1};
+      if (f[k].theta >= static_cast<float>(M_PI)) f[k].theta = 0.f;
+    }
+    return f;
+  };
+  const std::vector<Fragment> obs = random_set(1000, 0);
+  ExpectEqualsReference(obs, random_set(747, L), L, "all links");
+  std::vector<Fragment> model = random_set(750, L);
+  model.erase(std::remove_if(model.begin(), model.end(),
+                             [](const Fragment& p) { return p.link == 3 || p.link == 7; }),
+              model.end());
+  ExpectEqualsReference(obs, model, L, "links 3, 7 occluded");
+  for (const int n : {1, 2, 3, 5, 7}) {
+    const std::vector<Fragment> small = random_set(n, 0);
+    ExpectEqualsReference(small, model, L, "few observations, occluded");
+    ExpectEqualsReference(small, random_set(n + 20, L), L, "few observations");
+    ExpectEqualsReference(obs, random_set(n, 2), 3, "few model fragments, occluded");
+  }
+  ExpectEqualsReference({}, model, L, "no observations");
+  ExpectEqualsReference(obs, {}, L, "no model");
+}
+
+// Ties (observations on model fragments, duplicated fragments, equal distances to two links),
+// orientations at 0, near pi and outside [0, pi) (the general path with fmod), NaN.
+TEST(EdgePrior, EqualsTheReferenceOnTiesWrapsAndNaN) {
+  std::vector<Fragment> model = ModelFragments(false);
+  model.push_back(model[3]);  // a duplicate
+  std::vector<Fragment> obs;
+  for (const Fragment& p : model) obs.push_back({p.x, p.y, p.theta, -1});
+  obs.push_back({100.f, 10.f, static_cast<float>(M_PI / 2), -1});  // half-way between links
+  obs.push_back({100.f, 10.f, 0.f, -1});
+  obs.push_back({100.f, 10.f, std::nextafter(static_cast<float>(M_PI), 0.f), -1});
+  ExpectEqualsReference(obs, model, 3, "ties");
+  std::vector<Fragment> wrapped = obs;
+  wrapped.push_back({60.f, 30.f, -0.25f, -1});
+  wrapped.push_back({60.f, 30.f, 4.f, -1});
+  wrapped.push_back({60.f, 30.f, static_cast<float>(M_PI), -1});
+  ExpectEqualsReference(wrapped, model, 3, "thetas outside [0, pi)");
+  std::vector<Fragment> model_wrapped = model;
+  model_wrapped[5].theta = -1.f;
+  ExpectEqualsReference(obs, model_wrapped, 3, "a model theta outside [0, pi)");
+  // NaN: such a distance never wins a minimum; the all-NaN row of an occluded prior is NaN in
+  // both (compared through the bits).
+  std::vector<Fragment> with_nan = obs;
+  with_nan.push_back({NAN, 30.f, 1.f, -1});
+  with_nan.push_back({60.f, 30.f, NAN, -1});
+  const EdgePrior a = ComputeEdgePrior(with_nan, ModelFragments(true), 3, 9.5, 15.0);
+  const EdgePrior b = ReferenceEdgePrior(with_nan, ModelFragments(true), 3, 9.5, 15.0);
+  EXPECT_TRUE(SameBits(a.label_prob, b.label_prob));
+  EXPECT_TRUE(SameBits(a.weights, b.weights));
+  const EdgePrior c = ComputeEdgePrior(with_nan, model, 3, 9.5, 15.0);
+  const EdgePrior e = ReferenceEdgePrior(with_nan, model, 3, 9.5, 15.0);
+  EXPECT_TRUE(SameBits(c.label_prob, e.label_prob));
 }
 
 // Eqs. (9), (4), (5) on a hand-made distance matrix.
