@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
+#include <cstring>
 #include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -127,66 +129,134 @@ double OrientationDistance(double theta_a, double theta_b) {
   return std::min(d, kPi - d);
 }
 
-cv::Mat ExtractForeground(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
-                          const ForegroundOptions& options) {
+namespace {
+
+void CheckForegroundInputs(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
+                           const std::string& who) {
   if (image_bgr.empty() || background_bgr.empty()) {
-    throw std::invalid_argument("ExtractForeground: image and background must be non-empty");
+    throw std::invalid_argument(who + ": image and background must be non-empty");
   }
   if (image_bgr.type() != CV_8UC3 || background_bgr.type() != CV_8UC3) {
-    throw std::invalid_argument("ExtractForeground: image and background must be CV_8UC3 (BGR)");
+    throw std::invalid_argument(who + ": image and background must be CV_8UC3 (BGR)");
   }
   if (image_bgr.size() != background_bgr.size()) {
-    throw std::invalid_argument("ExtractForeground: image (" + SizeString(image_bgr) +
-                                ") and background (" + SizeString(background_bgr) +
-                                ") differ in size");
+    throw std::invalid_argument(who + ": image (" + SizeString(image_bgr) + ") and background (" +
+                                SizeString(background_bgr) + ") differ in size");
   }
+}
+
+bool SamePixels(const cv::Mat& a, const cv::Mat& b) {
+  if (a.size() != b.size() || a.type() != b.type()) return false;
+  const size_t row_bytes = static_cast<size_t>(a.cols) * a.elemSize();
+  for (int y = 0; y < a.rows; ++y) {
+    if (std::memcmp(a.ptr(y), b.ptr(y), row_bytes) != 0) return false;
+  }
+  return true;
+}
+
+// out = max over B, G, R of |a - b| (8-bit BGR): absdiff, split and two max in one pass. All
+// exact integer operations, so the same bytes.
+void MaxAbsDiff(const cv::Mat& a, const cv::Mat& b, cv::Mat* out) {
+  out->create(a.size(), CV_8U);
+  for (int y = 0; y < a.rows; ++y) {
+    const uint8_t* pa = a.ptr<uint8_t>(y);
+    const uint8_t* pb = b.ptr<uint8_t>(y);
+    uint8_t* po = out->ptr<uint8_t>(y);
+    int x = 0;
+#if CV_SIMD128
+    for (; x + 16 <= a.cols; x += 16) {
+      cv::v_uint8x16 a0, a1, a2, b0, b1, b2;
+      cv::v_load_deinterleave(pa + 3 * x, a0, a1, a2);
+      cv::v_load_deinterleave(pb + 3 * x, b0, b1, b2);
+      cv::v_store(po + x, cv::v_max(cv::v_max(cv::v_absdiff(a0, b0), cv::v_absdiff(a1, b1)),
+                                    cv::v_absdiff(a2, b2)));
+    }
+#endif
+    for (; x < a.cols; ++x) {
+      const int d0 = std::abs(pa[3 * x] - pb[3 * x]);
+      const int d1 = std::abs(pa[3 * x + 1] - pb[3 * x + 1]);
+      const int d2 = std::abs(pa[3 * x + 2] - pb[3 * x + 2]);
+      po[x] = static_cast<uint8_t>(std::max(std::max(d0, d1), d2));
+    }
+  }
+}
+
+}  // namespace
+
+cv::Mat ExtractForeground(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
+                          const ForegroundOptions& options) {
+  CheckForegroundInputs(image_bgr, background_bgr, "ExtractForeground");
+  return ForegroundExtractor().Extract(image_bgr, background_bgr, options);
+}
+
+cv::Mat ForegroundExtractors::Extract(int camera, const cv::Mat& image_bgr,
+                                      const cv::Mat& background_bgr,
+                                      const ForegroundOptions& options) {
+  if (camera < 0) throw std::invalid_argument("ForegroundExtractors: negative camera index");
+  ForegroundExtractor* extractor;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (extractors_.size() <= static_cast<size_t>(camera)) extractors_.resize(camera + 1);
+    if (!extractors_[camera]) extractors_[camera] = std::make_unique<ForegroundExtractor>();
+    extractor = extractors_[camera].get();
+  }
+  return extractor->Extract(image_bgr, background_bgr, options);
+}
+
+cv::Mat ForegroundExtractor::Extract(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
+                                     const ForegroundOptions& options) {
+  CheckForegroundInputs(image_bgr, background_bgr, "ForegroundExtractor");
 
   // Blurring both images before differencing suppresses sensor noise and JPEG artefacts that
-  // would otherwise survive the threshold as isolated pixels.
-  // Blur into fresh images: `cv::Mat image = image_bgr` would share the caller's pixels, and
-  // GaussianBlur would then overwrite them (the background got blurred again every frame).
-  cv::Mat image, background;
+  // would otherwise survive the threshold as isolated pixels. Blurred into the extractor's own
+  // images: the caller's pixels are never written.
+  const cv::Mat* image = &image_bgr;
+  const cv::Mat* background = &background_bgr;
   if (options.blur_sigma > 0.0) {
-    cv::GaussianBlur(image_bgr, image, cv::Size(0, 0), options.blur_sigma);
-    cv::GaussianBlur(background_bgr, background, cv::Size(0, 0), options.blur_sigma);
-  } else {
-    image = image_bgr;
-    background = background_bgr;
+    if (blurred_background_.empty() || background_sigma_ != options.blur_sigma ||
+        !SamePixels(background_bgr, background_)) {
+      background_bgr.copyTo(background_);
+      background_sigma_ = options.blur_sigma;
+      cv::GaussianBlur(background_bgr, blurred_background_, cv::Size(0, 0), options.blur_sigma);
+    }
+    cv::GaussianBlur(image_bgr, blurred_image_, cv::Size(0, 0), options.blur_sigma);
+    image = &blurred_image_;
+    background = &blurred_background_;
   }
-  cv::Mat diff;
-  cv::absdiff(image, background, diff);
 
   // Max over B, G, R: a change in any channel counts (chromatic changes at equal brightness).
-  std::vector<cv::Mat> planes;
-  cv::split(diff, planes);
-  cv::Mat max_diff = cv::max(cv::max(planes[0], planes[1]), planes[2]);
-
-  cv::Mat mask;
-  cv::threshold(max_diff, mask, options.threshold, 255, cv::THRESH_BINARY);
+  MaxAbsDiff(*image, *background, &max_diff_);
+  cv::threshold(max_diff_, mask_, options.threshold, 255, cv::THRESH_BINARY);
 
   // Opening removes specks smaller than the kernel, closing then fills small holes and gaps.
   if (options.open_radius > 0) {
-    cv::morphologyEx(mask, mask, cv::MORPH_OPEN, EllipseKernel(options.open_radius));
+    cv::morphologyEx(mask_, mask_, cv::MORPH_OPEN, EllipseKernel(options.open_radius));
   }
   if (options.close_radius > 0) {
-    cv::morphologyEx(mask, mask, cv::MORPH_CLOSE, EllipseKernel(options.close_radius));
+    cv::morphologyEx(mask_, mask_, cv::MORPH_CLOSE, EllipseKernel(options.close_radius));
   }
 
   // Keep only components comparable to the largest one (the person, possibly split in parts);
-  // small blobs from shadows or moving background are dropped.
-  cv::Mat labels, stats, centroids;
-  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  // small blobs from shadows or moving background are dropped. Every component lies in the
+  // bounding box of the mask, so they are labelled there only (the same components, areas and
+  // kept pixels; outside it the result is 0), into a sub-view of a full-size label image that is
+  // kept between calls.
+  cv::Mat result = cv::Mat::zeros(mask_.size(), CV_8U);
+  const cv::Rect box = cv::boundingRect(mask_);
+  if (box.empty()) return result;
+  if (labels_.size() != mask_.size()) labels_.create(mask_.size(), CV_32S);
+  cv::Mat labels = labels_(cv::Rect(0, 0, box.width, box.height));
+  const int n = cv::connectedComponentsWithStats(mask_(box), labels, stats_, centroids_, 8, CV_32S);
   int largest = 0;
-  for (int i = 1; i < n; ++i) largest = std::max(largest, stats.at<int>(i, cv::CC_STAT_AREA));
+  for (int i = 1; i < n; ++i) largest = std::max(largest, stats_.at<int>(i, cv::CC_STAT_AREA));
   std::vector<uint8_t> keep(static_cast<size_t>(std::max(n, 1)), 0);
   for (int i = 1; i < n; ++i) {
-    keep[i] = stats.at<int>(i, cv::CC_STAT_AREA) >= options.min_area_fraction * largest ? 255 : 0;
+    keep[i] = stats_.at<int>(i, cv::CC_STAT_AREA) >= options.min_area_fraction * largest ? 255 : 0;
   }
-  cv::Mat result(mask.size(), CV_8U);
-  for (int y = 0; y < result.rows; ++y) {
+  for (int y = 0; y < box.height; ++y) {
     const int* l = labels.ptr<int>(y);
-    uint8_t* r = result.ptr<uint8_t>(y);
-    for (int x = 0; x < result.cols; ++x) r[x] = keep[l[x]];
+    uint8_t* r = result.ptr<uint8_t>(box.y + y) + box.x;
+    for (int x = 0; x < box.width; ++x) r[x] = keep[l[x]];
   }
   return result;
 }

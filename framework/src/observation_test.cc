@@ -597,6 +597,181 @@ TEST(ExtractForegroundTest, ValidatesInputs) {
   EXPECT_EQ(cv::countNonZero(ExtractForeground(a, a, options)), 0);
 }
 
+// ExtractForeground as it was before ForegroundExtractor: the reference for bit-identity.
+cv::Mat ReferenceForeground(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
+                            const ForegroundOptions& options) {
+  cv::Mat image, background;
+  if (options.blur_sigma > 0.0) {
+    cv::GaussianBlur(image_bgr, image, cv::Size(0, 0), options.blur_sigma);
+    cv::GaussianBlur(background_bgr, background, cv::Size(0, 0), options.blur_sigma);
+  } else {
+    image = image_bgr;
+    background = background_bgr;
+  }
+  cv::Mat diff;
+  cv::absdiff(image, background, diff);
+  std::vector<cv::Mat> planes;
+  cv::split(diff, planes);
+  cv::Mat max_diff = cv::max(cv::max(planes[0], planes[1]), planes[2]);
+  cv::Mat mask;
+  cv::threshold(max_diff, mask, options.threshold, 255, cv::THRESH_BINARY);
+  auto kernel = [](int r) {
+    return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1));
+  };
+  if (options.open_radius > 0) {
+    cv::morphologyEx(mask, mask, cv::MORPH_OPEN, kernel(options.open_radius));
+  }
+  if (options.close_radius > 0) {
+    cv::morphologyEx(mask, mask, cv::MORPH_CLOSE, kernel(options.close_radius));
+  }
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  int largest = 0;
+  for (int i = 1; i < n; ++i) largest = std::max(largest, stats.at<int>(i, cv::CC_STAT_AREA));
+  std::vector<uint8_t> keep(static_cast<size_t>(std::max(n, 1)), 0);
+  for (int i = 1; i < n; ++i) {
+    keep[i] = stats.at<int>(i, cv::CC_STAT_AREA) >= options.min_area_fraction * largest ? 255 : 0;
+  }
+  cv::Mat result(mask.size(), CV_8U);
+  for (int y = 0; y < result.rows; ++y) {
+    const int* l = labels.ptr<int>(y);
+    uint8_t* r = result.ptr<uint8_t>(y);
+    for (int x = 0; x < result.cols; ++x) r[x] = keep[l[x]];
+  }
+  return result;
+}
+
+bool SameBytes(const cv::Mat& a, const cv::Mat& b) {
+  return a.size() == b.size() && a.type() == b.type() && cv::norm(a, b, cv::NORM_INF) == 0.0;
+}
+
+// A textured background and frames with a moving blob, small specks, noise and a blob at the
+// image border, all different per frame.
+struct ForegroundScene {
+  cv::Mat background;
+  explicit ForegroundScene(int width, int height, int seed) {
+    cv::RNG rng(seed);
+    background.create(height, width, CV_8UC3);
+    rng.fill(background, cv::RNG::UNIFORM, cv::Scalar::all(40), cv::Scalar::all(160));
+    cv::GaussianBlur(background, background, cv::Size(0, 0), 2.0);
+  }
+  cv::Mat Frame(int k) const {
+    cv::RNG rng(1000 + k);
+    cv::Mat image = background.clone();
+    cv::Mat noise(image.size(), CV_8UC3);
+    rng.fill(noise, cv::RNG::NORMAL, cv::Scalar::all(0), cv::Scalar::all(6));
+    image += noise;
+    const int w = image.cols, h = image.rows;
+    cv::ellipse(image, {w / 3 + 3 * k, h / 2}, {w / 6, h / 3}, 10 * k, 0, 360,
+                cv::Scalar(30, 200, 230), cv::FILLED);
+    cv::circle(image, {w - 5, h / 4 + k}, 12, cv::Scalar(200, 30, 30), cv::FILLED);  // border
+    for (int i = 0; i < 40; ++i) {
+      const cv::Point p(rng.uniform(0, w - 3), rng.uniform(0, h - 3));
+      cv::rectangle(image, p, p + cv::Point(rng.uniform(0, 3), rng.uniform(0, 3)),
+                    cv::Scalar(255, 0, 255), cv::FILLED);
+    }
+    return image;
+  }
+};
+
+TEST(ForegroundExtractorTest, EqualsExtractForegroundFrameAfterFrame) {
+  // Widths that are and are not multiples of the SIMD width.
+  for (const cv::Size size : {cv::Size(656, 490), cv::Size(97, 61)}) {
+    const ForegroundScene scene(size.width, size.height, 5), other(size.width, size.height, 6);
+    ForegroundOptions options;
+    ForegroundExtractor extractor;
+    for (int k = 0; k < 6; ++k) {
+      // Frames 3 and 4 come with another background (the blur is made anew), frame 5 with the
+      // first one again.
+      const cv::Mat& background = (k == 3 || k == 4) ? other.background : scene.background;
+      const cv::Mat image = scene.Frame(k);
+      const cv::Mat got = extractor.Extract(image, background, options);
+      const cv::Mat want = ReferenceForeground(image, background, options);
+      ASSERT_TRUE(SameBytes(got, want)) << size << " frame " << k;
+      ASSERT_TRUE(SameBytes(ExtractForeground(image, background, options), want));
+      EXPECT_GT(cv::countNonZero(want), size.area() / 20);
+    }
+    // A background changed in place (same buffer, one pixel different) is noticed too.
+    cv::Mat background = scene.background.clone();
+    const cv::Mat image = scene.Frame(1);
+    extractor.Extract(image, background, options);
+    background(cv::Rect(size.width / 3, size.height / 2, 8, 8)) = cv::Scalar(0, 0, 0);
+    EXPECT_TRUE(SameBytes(extractor.Extract(image, background, options),
+                          ReferenceForeground(image, background, options)));
+  }
+}
+
+TEST(ForegroundExtractorTest, EqualsExtractForegroundForOtherOptionsAndInputs) {
+  const ForegroundScene scene(203, 150, 8);
+  const cv::Mat image = scene.Frame(2);
+  std::vector<ForegroundOptions> variants(6);
+  variants[1].blur_sigma = 0.0;
+  variants[2].open_radius = 0, variants[2].min_area_fraction = 0.0;
+  variants[3].close_radius = 0, variants[3].blur_sigma = 2.5;
+  variants[4].threshold = 12.5, variants[4].min_area_fraction = 0.5;
+  variants[5].threshold = 300;  // nothing passes: an empty mask
+  for (size_t v = 0; v < variants.size(); ++v) {
+    ForegroundExtractor extractor;
+    for (int repeat = 0; repeat < 2; ++repeat) {
+      EXPECT_TRUE(SameBytes(extractor.Extract(image, scene.background, variants[v]),
+                            ReferenceForeground(image, scene.background, variants[v])))
+          << "variant " << v;
+    }
+  }
+  EXPECT_EQ(cv::countNonZero(ForegroundExtractor().Extract(image, scene.background, variants[5])),
+            0);
+  // One extractor through all the variants: a changed blur_sigma makes the blur anew.
+  ForegroundExtractor shared;
+  for (size_t v = 0; v < variants.size(); ++v) {
+    EXPECT_TRUE(SameBytes(shared.Extract(image, scene.background, variants[v]),
+                          ReferenceForeground(image, scene.background, variants[v])))
+        << "variant " << v;
+  }
+  // Everything foreground (the mask's box is the whole image), and inputs that are sub-views
+  // of larger images (rows not contiguous).
+  const cv::Mat white(150, 203, CV_8UC3, cv::Scalar::all(255));
+  EXPECT_TRUE(SameBytes(ForegroundExtractor().Extract(white, scene.background, ForegroundOptions()),
+                        ReferenceForeground(white, scene.background, ForegroundOptions())));
+  const ForegroundScene big(260, 190, 9);
+  const cv::Rect roi(17, 11, 203, 150);
+  const cv::Mat sub_image = big.Frame(3)(roi), sub_background = big.background(roi);
+  ASSERT_FALSE(sub_image.isContinuous());
+  EXPECT_TRUE(
+      SameBytes(ForegroundExtractor().Extract(sub_image, sub_background, ForegroundOptions()),
+                ReferenceForeground(sub_image, sub_background, ForegroundOptions())));
+  // The same checks as ExtractForeground.
+  ForegroundExtractor extractor;
+  const ForegroundOptions options;
+  EXPECT_THROW(extractor.Extract(image, cv::Mat(10, 11, CV_8UC3), options), std::invalid_argument);
+  EXPECT_THROW(extractor.Extract(cv::Mat(), cv::Mat(), options), std::invalid_argument);
+  EXPECT_THROW(extractor.Extract(image, cv::Mat(150, 203, CV_8UC1), options),
+               std::invalid_argument);
+}
+
+// Per camera, concurrently: each camera's masks are its own background's, frame after frame.
+TEST(ForegroundExtractorTest, PerCameraExtractorsConcurrently) {
+  const int cameras = 4;
+  std::vector<ForegroundScene> scenes;
+  for (int c = 0; c < cameras; ++c) scenes.emplace_back(160, 120, 20 + c);
+  const ForegroundOptions options;
+  ForegroundExtractors extractors;
+  for (int frame = 0; frame < 3; ++frame) {
+    std::vector<cv::Mat> got(cameras);
+    cv::parallel_for_(cv::Range(0, cameras), [&](const cv::Range& range) {
+      for (int c = range.start; c < range.end; ++c) {
+        got[c] = extractors.Extract(c, scenes[c].Frame(frame), scenes[c].background, options);
+      }
+    });
+    for (int c = 0; c < cameras; ++c) {
+      EXPECT_TRUE(SameBytes(
+          got[c], ReferenceForeground(scenes[c].Frame(frame), scenes[c].background, options)))
+          << "camera " << c << " frame " << frame;
+    }
+  }
+  EXPECT_THROW(extractors.Extract(-1, scenes[0].Frame(0), scenes[0].background, options),
+               std::invalid_argument);
+}
+
 // A filled rectangle [x0, x1] x [y0, y1] with vertical stripes inside.
 struct RectScene {
   static constexpr int kW = 160, kH = 120, kX0 = 40, kY0 = 30, kX1 = 119, kY1 = 89;

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <mutex>
 #include <opencv2/core.hpp>
 #include <vector>
 
@@ -40,6 +41,36 @@ struct ForegroundOptions {
 // with 255 on the foreground.
 cv::Mat ExtractForeground(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
                           const ForegroundOptions& options);
+
+// ExtractForeground with a memory, for the frames of one camera: the same masks bit for bit,
+// without blurring the (unchanging) background again every frame. The blurred background is
+// kept and made anew only when a call brings other background pixels (compared in full, so a
+// changed background is never missed) or another blur_sigma; the working images are kept
+// between calls as well. Calls on one extractor must not overlap.
+class ForegroundExtractor {
+ public:
+  // = ExtractForeground(image_bgr, background_bgr, options), with the same checks.
+  cv::Mat Extract(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
+                  const ForegroundOptions& options);
+
+ private:
+  cv::Mat background_;           // a copy of the last background that was blurred
+  double background_sigma_ = 0;  // and its blur_sigma
+  cv::Mat blurred_background_;
+  cv::Mat blurred_image_, max_diff_, mask_, labels_, stats_, centroids_;
+};
+
+// One ForegroundExtractor per camera, for a likelihood's PrepareCamera (which runs concurrently
+// for different cameras): Extract(c, ...) is camera c's extractor's, made on first use.
+class ForegroundExtractors {
+ public:
+  cv::Mat Extract(int camera, const cv::Mat& image_bgr, const cv::Mat& background_bgr,
+                  const ForegroundOptions& options);
+
+ private:
+  std::mutex mutex_;  // guards the vector, not the extractors (one caller per camera)
+  std::vector<std::unique_ptr<ForegroundExtractor>> extractors_;
+};
 
 struct EdgeOptions {
   bool appearance = true;   // "SA" when true (silhouette + appearance), "S" when false

@@ -98,7 +98,7 @@ class OcmLikelihood final : public DecomposedLikelihood {
                      EdgePrior* prior) override {
     const Camera& camera = cameras()[c];
     View& v = views_[c];
-    v.foreground = ExtractForeground(image, background(c), options_.foreground);
+    v.foreground = foreground_.Extract(c, image, background(c), options_.foreground);
     v.fragments = ExtractEdgeFragments(image, v.foreground, options_.edges);
     v.dt = DirectionalDistanceTransform(v.fragments, camera.width, camera.height, options_.dt);
     if (prior_mesh) {  // Eq. (9) on Pi^c(X-bar)
@@ -108,6 +108,9 @@ class OcmLikelihood final : public DecomposedLikelihood {
           ComputeEdgePrior(v.fragments, pi, num_links(), options_.Lambda(), options_.temperature);
     }
   }
+
+  // ExtractForeground per camera, the background blurred once instead of every frame.
+  ForegroundExtractors foreground_;
 
   void ObserveCamera(int c, ObservationView* view) const override {
     view->foreground = views_[c].foreground;
