@@ -46,6 +46,38 @@ float TangentFromGradient(float gx, float gy) {
   return WrapOrientation(std::atan2(static_cast<double>(gy), static_cast<double>(gx)) + kPi / 2);
 }
 
+// cv::Sobel(gray, CV_32F, 1, 0, 3) and (0, 1, 3) at single pixels of an 8-bit image. The
+// filters' sums of at most 4 * 255 are integers, exact in float whatever the order of the
+// additions, so these are the same floats as the full images. Like cv::Sobel, a sub-view's
+// neighbours beyond its edges come from the image it is part of; the default border
+// (reflect-101) applies beyond that image only.
+class SobelAt {
+ public:
+  explicit SobelAt(const cv::Mat& gray) : gray_(gray) { gray.locateROI(whole_, offset_); }
+  void operator()(int x, int y, float* gx, float* gy) const {
+    const int xl = Col(x - 1), xr = Col(x + 1);
+    const uint8_t* up = Row(y - 1);
+    const uint8_t* mid = Row(y);
+    const uint8_t* down = Row(y + 1);
+    *gx = static_cast<float>((up[xr] - up[xl]) + 2 * (mid[xr] - mid[xl]) + (down[xr] - down[xl]));
+    *gy = static_cast<float>((down[xl] - up[xl]) + 2 * (down[x] - up[x]) + (down[xr] - up[xr]));
+  }
+
+ private:
+  // Column x of the view, possibly outside it (then inside the whole image).
+  int Col(int x) const {
+    return cv::borderInterpolate(offset_.x + x, whole_.width, cv::BORDER_REFLECT_101) - offset_.x;
+  }
+  const uint8_t* Row(int y) const {
+    const int r =
+        cv::borderInterpolate(offset_.y + y, whole_.height, cv::BORDER_REFLECT_101) - offset_.y;
+    return gray_.data + static_cast<ptrdiff_t>(r) * static_cast<ptrdiff_t>(gray_.step[0]);
+  }
+  const cv::Mat& gray_;
+  cv::Size whole_;
+  cv::Point offset_;
+};
+
 // dst[x] = min(dst[x], src[x] + step): one relaxation step between neighbouring channels.
 // Explicit SIMD because -O2 does not vectorise this loop; min and add are exact IEEE
 // operations, so the SIMD body and the scalar tail give the same bits as a scalar loop.
@@ -213,7 +245,13 @@ cv::Mat ForegroundExtractor::Extract(const cv::Mat& image_bgr, const cv::Mat& ba
   const cv::Mat* image = &image_bgr;
   const cv::Mat* background = &background_bgr;
   if (options.blur_sigma > 0.0) {
-    if (blurred_background_.empty() || background_sigma_ != options.blur_sigma ||
+    // A sub-view is blurred every call: its blur reads the surrounding image's pixels, which
+    // the comparison would not see.
+    cv::Size whole;
+    cv::Point offset;
+    background_bgr.locateROI(whole, offset);
+    const bool whole_image = whole == background_bgr.size();
+    if (!whole_image || blurred_background_.empty() || background_sigma_ != options.blur_sigma ||
         !SamePixels(background_bgr, background_)) {
       background_bgr.copyTo(background_);
       background_sigma_ = options.blur_sigma;
@@ -328,26 +366,33 @@ std::vector<Fragment> ExtractEdgeFragments(const cv::Mat& image_bgr, const cv::M
     cv::Mat edges;
     cv::Canny(gray, edges, options.canny_low, options.canny_high);
     // Dilation keeps edges just outside a slightly shrunken mask (the person's true outline
-    // when the subtraction misses a thin rim) while excluding the background clutter.
-    cv::Mat region = binary;
-    if (options.foreground_dilation > 0) {
-      cv::dilate(binary, region, EllipseKernel(options.foreground_dilation));
+    // when the subtraction misses a thin rim) while excluding the background clutter. Only the
+    // foreground's bounding box grown by the dilation can be in the region, so it is dilated and
+    // scanned there only (a max over the same pixels; outside the box is all 0).
+    const int grow = std::max(options.foreground_dilation, 0);
+    cv::Rect box = cv::boundingRect(binary);
+    if (!box.empty()) {
+      box = (box + cv::Point(-grow, -grow) + cv::Size(2 * grow, 2 * grow)) &
+            cv::Rect(0, 0, width, height);
     }
-    cv::Mat ggx, ggy;
-    cv::Sobel(gray, ggx, CV_32F, 1, 0, 3);
-    cv::Sobel(gray, ggy, CV_32F, 0, 1, 3);
-    for (int y = 0; y < height; ++y) {
+    cv::Mat region = binary(box);
+    if (options.foreground_dilation > 0 && !box.empty()) {
+      region = cv::Mat();  // its own image, not binary's pixels
+      cv::dilate(binary(box), region, EllipseKernel(options.foreground_dilation));
+    }
+    const SobelAt sobel(gray);
+    for (int y = box.y; y < box.y + box.height; ++y) {
       const uint8_t* e = edges.ptr<uint8_t>(y);
-      const uint8_t* r = region.ptr<uint8_t>(y);
+      const uint8_t* r = region.ptr<uint8_t>(y - box.y);
       const uint8_t* b = on_boundary.ptr<uint8_t>(y);
-      const float* gx = ggx.ptr<float>(y);
-      const float* gy = ggy.ptr<float>(y);
-      for (int x = 0; x < width; ++x) {
-        if (!e[x] || !r[x] || b[x]) continue;
+      for (int x = box.x; x < box.x + box.width; ++x) {
+        if (!e[x] || !r[x - box.x] || b[x]) continue;
+        float gx, gy;
+        sobel(x, y, &gx, &gy);
         Fragment f;
         f.x = static_cast<float>(x);
         f.y = static_cast<float>(y);
-        f.theta = TangentFromGradient(gx[x], gy[x]);
+        f.theta = TangentFromGradient(gx, gy);
         fragments.push_back(f);
       }
     }

@@ -13,6 +13,7 @@
 #include <opencv2/imgproc.hpp>
 #include <random>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace mocap {
@@ -739,6 +740,17 @@ TEST(ForegroundExtractorTest, EqualsExtractForegroundForOtherOptionsAndInputs) {
   EXPECT_TRUE(
       SameBytes(ForegroundExtractor().Extract(sub_image, sub_background, ForegroundOptions()),
                 ReferenceForeground(sub_image, sub_background, ForegroundOptions())));
+  // A background sub-view whose surroundings change (its blur reads them) is blurred anew.
+  ForegroundOptions wide;  // a blur that reaches far, nothing that removes a thin strip
+  wide.blur_sigma = 3.0, wide.open_radius = 0, wide.min_area_fraction = 0.0;
+  ForegroundExtractor reused;
+  cv::Mat parent = big.background.clone();
+  const cv::Mat view = parent(roi);
+  const cv::Mat before = reused.Extract(sub_image, view, wide);
+  parent(cv::Rect(roi.x - 8, roi.y, 8, roi.height)) = cv::Scalar::all(255);
+  const cv::Mat after = reused.Extract(sub_image, view, wide);
+  EXPECT_TRUE(SameBytes(after, ReferenceForeground(sub_image, view, wide)));
+  EXPECT_FALSE(SameBytes(after, before));  // the change does show
   // The same checks as ExtractForeground.
   ForegroundExtractor extractor;
   const ForegroundOptions options;
@@ -884,6 +896,142 @@ TEST(ExtractEdgeFragmentsTest, AppearanceAddsInteriorEdgesAndSubsamples) {
   // Below the cap nothing is dropped.
   options.max_fragments = static_cast<int>(sa.size());
   EXPECT_EQ(ExtractEdgeFragments(scene.image, scene.mask, options).size(), sa.size());
+}
+
+// ExtractEdgeFragments as it was before the gray Sobel went to the edge pixels and the region
+// to the foreground's box: the reference for bit-identity.
+std::vector<Fragment> ReferenceEdgeFragments(const cv::Mat& image_bgr, const cv::Mat& foreground,
+                                             const EdgeOptions& options) {
+  const int width = foreground.cols, height = foreground.rows;
+  auto kernel = [](int r) {
+    return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1));
+  };
+  auto tangent = [](float gx, float gy) {
+    return reference::WrapOrientation(std::atan2(static_cast<double>(gy), static_cast<double>(gx)) +
+                                      kPi / 2);
+  };
+  cv::Mat binary = foreground > 0;
+  cv::Mat padded;
+  cv::copyMakeBorder(binary, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(padded, contours, cv::RETR_LIST, cv::CHAIN_APPROX_NONE, cv::Point(-1, -1));
+  cv::Mat mask_f;
+  binary.convertTo(mask_f, CV_32F, 1.0 / 255.0);
+  if (options.mask_smoothing_sigma > 0.0) {
+    cv::GaussianBlur(mask_f, mask_f, cv::Size(0, 0), options.mask_smoothing_sigma);
+  }
+  cv::Mat mgx, mgy;
+  cv::Sobel(mask_f, mgx, CV_32F, 1, 0, 3);
+  cv::Sobel(mask_f, mgy, CV_32F, 0, 1, 3);
+  cv::Mat on_boundary = cv::Mat::zeros(height, width, CV_8U);
+  std::vector<Fragment> fragments;
+  for (const auto& contour : contours) {
+    for (const cv::Point& p : contour) {
+      if (p.x < 0 || p.y < 0 || p.x >= width || p.y >= height) continue;
+      uint8_t& seen = on_boundary.at<uint8_t>(p.y, p.x);
+      if (seen) continue;
+      seen = 255;
+      fragments.push_back({static_cast<float>(p.x), static_cast<float>(p.y),
+                           tangent(mgx.at<float>(p.y, p.x), mgy.at<float>(p.y, p.x)), -1});
+    }
+  }
+  if (options.appearance) {
+    cv::Mat gray;
+    if (image_bgr.channels() == 3) {
+      cv::cvtColor(image_bgr, gray, cv::COLOR_BGR2GRAY);
+    } else {
+      gray = image_bgr;
+    }
+    cv::Mat edges;
+    cv::Canny(gray, edges, options.canny_low, options.canny_high);
+    cv::Mat region = binary;
+    if (options.foreground_dilation > 0) {
+      cv::dilate(binary, region, kernel(options.foreground_dilation));
+    }
+    cv::Mat ggx, ggy;
+    cv::Sobel(gray, ggx, CV_32F, 1, 0, 3);
+    cv::Sobel(gray, ggy, CV_32F, 0, 1, 3);
+    for (int y = 0; y < height; ++y) {
+      for (int x = 0; x < width; ++x) {
+        if (!edges.at<uint8_t>(y, x) || !region.at<uint8_t>(y, x) ||
+            on_boundary.at<uint8_t>(y, x)) {
+          continue;
+        }
+        fragments.push_back({static_cast<float>(x), static_cast<float>(y),
+                             tangent(ggx.at<float>(y, x), ggy.at<float>(y, x)), -1});
+      }
+    }
+  }
+  const int64_t n = static_cast<int64_t>(fragments.size());
+  const int64_t max_n = options.max_fragments;
+  if (max_n >= 0 && n > max_n) {
+    std::vector<Fragment> kept;
+    for (int64_t i = 0; i < max_n; ++i)
+      kept.push_back(fragments[static_cast<size_t>(i * n / max_n)]);
+    fragments.swap(kept);
+  }
+  return fragments;
+}
+
+void ExpectSameFragments(const std::vector<Fragment>& got, const std::vector<Fragment>& want,
+                         const std::string& what) {
+  ASSERT_EQ(got.size(), want.size()) << what;
+  for (size_t i = 0; i < got.size(); ++i) {
+    ASSERT_TRUE(Bits(got[i].x) == Bits(want[i].x) && Bits(got[i].y) == Bits(want[i].y) &&
+                Bits(got[i].theta) == Bits(want[i].theta) && got[i].link == want[i].link)
+        << what << ": fragment " << i << " (" << got[i].x << ", " << got[i].y << ", "
+        << got[i].theta << ") vs (" << want[i].x << ", " << want[i].y << ", " << want[i].theta
+        << ")";
+  }
+}
+
+TEST(ExtractEdgeFragmentsTest, EqualsTheReferenceBitForBit) {
+  // A textured person on a textured background, through the real foreground.
+  const ForegroundScene scene(240, 180, 12);
+  for (int k = 0; k < 3; ++k) {
+    const cv::Mat image = scene.Frame(k);
+    const cv::Mat mask = ExtractForeground(image, scene.background, ForegroundOptions());
+    for (const bool appearance : {true, false}) {
+      for (const int max_fragments : {100000, 1000, 37}) {
+        EdgeOptions options;
+        options.appearance = appearance;
+        options.max_fragments = max_fragments;
+        const std::string what = "frame " + std::to_string(k) + (appearance ? " SA" : " S") +
+                                 " max " + std::to_string(max_fragments);
+        ExpectSameFragments(ExtractEdgeFragments(image, mask, options),
+                            ReferenceEdgeFragments(image, mask, options), what);
+      }
+    }
+  }
+  // A foreground and stripes touching every image border (the reflected Sobel there), a gray
+  // input that is a sub-view, no dilation, another smoothing.
+  cv::Mat big(130, 170, CV_8UC1);
+  cv::RNG rng(4);
+  rng.fill(big, cv::RNG::UNIFORM, 0, 256);
+  for (int x = 0; x < big.cols; x += 9) big.colRange(x, std::min(x + 4, big.cols)) = 240;
+  const cv::Mat gray = big(cv::Rect(5, 5, 150, 110));
+  ASSERT_FALSE(gray.isContinuous());
+  cv::Mat mask = cv::Mat::zeros(gray.size(), CV_8U);
+  cv::rectangle(mask, {0, 0}, {60, 109}, cv::Scalar(255), cv::FILLED);
+  cv::circle(mask, {149, 50}, 30, cv::Scalar(255), cv::FILLED);
+  cv::circle(mask, {100, 0}, 12, cv::Scalar(255), cv::FILLED);
+  EdgeOptions options;
+  options.max_fragments = 100000;
+  for (const int dilation : {3, 0, 1}) {
+    options.foreground_dilation = dilation;
+    options.mask_smoothing_sigma = dilation == 1 ? 0.0 : 1.5;
+    ExpectSameFragments(ExtractEdgeFragments(gray, mask, options),
+                        ReferenceEdgeFragments(gray, mask, options),
+                        "borders, dilation " + std::to_string(dilation));
+    cv::Mat bgr;
+    cv::cvtColor(gray, bgr, cv::COLOR_GRAY2BGR);
+    ExpectSameFragments(ExtractEdgeFragments(bgr, mask, options),
+                        ReferenceEdgeFragments(bgr, mask, options),
+                        "borders BGR, dilation " + std::to_string(dilation));
+  }
+  // An empty foreground: no fragments, as before.
+  ExpectSameFragments(ExtractEdgeFragments(gray, cv::Mat::zeros(gray.size(), CV_8U), options), {},
+                      "empty");
 }
 
 TEST(ExtractEdgeFragmentsTest, ValidatesInputsAndHandlesImageBorder) {
