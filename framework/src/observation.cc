@@ -221,20 +221,6 @@ cv::Mat ExtractForeground(const cv::Mat& image_bgr, const cv::Mat& background_bg
   return ForegroundExtractor().Extract(image_bgr, background_bgr, options);
 }
 
-cv::Mat ForegroundExtractors::Extract(int camera, const cv::Mat& image_bgr,
-                                      const cv::Mat& background_bgr,
-                                      const ForegroundOptions& options) {
-  if (camera < 0) throw std::invalid_argument("ForegroundExtractors: negative camera index");
-  ForegroundExtractor* extractor;
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (extractors_.size() <= static_cast<size_t>(camera)) extractors_.resize(camera + 1);
-    if (!extractors_[camera]) extractors_[camera] = std::make_unique<ForegroundExtractor>();
-    extractor = extractors_[camera].get();
-  }
-  return extractor->Extract(image_bgr, background_bgr, options);
-}
-
 cv::Mat ForegroundExtractor::Extract(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
                                      const ForegroundOptions& options) {
   CheckForegroundInputs(image_bgr, background_bgr, "ForegroundExtractor");
@@ -301,6 +287,11 @@ cv::Mat ForegroundExtractor::Extract(const cv::Mat& image_bgr, const cv::Mat& ba
 
 std::vector<Fragment> ExtractEdgeFragments(const cv::Mat& image_bgr, const cv::Mat& foreground,
                                            const EdgeOptions& options) {
+  return EdgeExtractor().Extract(image_bgr, foreground, options);
+}
+
+std::vector<Fragment> EdgeExtractor::Extract(const cv::Mat& image_bgr, const cv::Mat& foreground,
+                                             const EdgeOptions& options) {
   if (foreground.empty() || foreground.type() != CV_8UC1) {
     throw std::invalid_argument("ExtractEdgeFragments: foreground must be a non-empty CV_8UC1");
   }
@@ -315,31 +306,36 @@ std::vector<Fragment> ExtractEdgeFragments(const cv::Mat& image_bgr, const cv::M
     }
   }
   const int width = foreground.cols, height = foreground.rows;
-  cv::Mat binary = foreground > 0;
+  cv::compare(foreground, 0, binary_, cv::CMP_GT);
+  const cv::Mat& binary = binary_;
 
   // --- Silhouette fragments: boundary pixels of the mask. ---
   // A 1 px zero border makes regions touching the image border close their contours there
   // regardless of how an OpenCV version treats the outermost row/column (older documentation
   // warns that such contours are clipped); the offset maps points back.
-  cv::Mat padded;
-  cv::copyMakeBorder(binary, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
-  std::vector<std::vector<cv::Point>> contours;
-  cv::findContours(padded, contours, cv::RETR_LIST, cv::CHAIN_APPROX_NONE, cv::Point(-1, -1));
+  cv::copyMakeBorder(binary, padded_, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  std::vector<std::vector<cv::Point>>& contours = contours_;
+  cv::findContours(padded_, contours, cv::RETR_LIST, cv::CHAIN_APPROX_NONE, cv::Point(-1, -1));
 
   // theta from the gradient of the smoothed mask: the raw mask gradient only takes 8 directions
   // on a staircase boundary, smoothing over ~sigma px averages it into the true normal.
-  cv::Mat mask_f;
+  // (These float filters stay whole-image OpenCV calls: evaluating them at the boundary pixels
+  // only would have to reproduce OpenCV's summation order in each of its SIMD paths.)
+  cv::Mat& mask_f = mask_f_;
   binary.convertTo(mask_f, CV_32F, 1.0 / 255.0);
   if (options.mask_smoothing_sigma > 0.0) {
     cv::GaussianBlur(mask_f, mask_f, cv::Size(0, 0), options.mask_smoothing_sigma);
   }
-  cv::Mat mgx, mgy;
-  cv::Sobel(mask_f, mgx, CV_32F, 1, 0, 3);
-  cv::Sobel(mask_f, mgy, CV_32F, 0, 1, 3);
+  const cv::Mat& mgx = mgx_;
+  const cv::Mat& mgy = mgy_;
+  cv::Sobel(mask_f, mgx_, CV_32F, 1, 0, 3);
+  cv::Sobel(mask_f, mgy_, CV_32F, 0, 1, 3);
 
   // A pixel can occur in several contours (or twice in one, on 1 px wide parts); the set of
   // boundary pixels is what is wanted, so duplicates are dropped (first occurrence kept).
-  cv::Mat on_boundary = cv::Mat::zeros(height, width, CV_8U);
+  on_boundary_.create(height, width, CV_8U);
+  on_boundary_.setTo(0);
+  cv::Mat& on_boundary = on_boundary_;
   std::vector<Fragment> fragments;
   for (const auto& contour : contours) {
     for (const cv::Point& p : contour) {
@@ -357,14 +353,15 @@ std::vector<Fragment> ExtractEdgeFragments(const cv::Mat& image_bgr, const cv::M
 
   // --- Appearance fragments: Canny edges inside the dilated foreground. ---
   if (options.appearance) {
-    cv::Mat gray;
+    cv::Mat gray;  // the extractor's own image, or the caller's gray one (never written)
     if (image_bgr.channels() == 3) {
-      cv::cvtColor(image_bgr, gray, cv::COLOR_BGR2GRAY);
+      cv::cvtColor(image_bgr, gray_, cv::COLOR_BGR2GRAY);
+      gray = gray_;
     } else {
       gray = image_bgr;
     }
-    cv::Mat edges;
-    cv::Canny(gray, edges, options.canny_low, options.canny_high);
+    const cv::Mat& edges = edges_;
+    cv::Canny(gray, edges_, options.canny_low, options.canny_high);
     // Dilation keeps edges just outside a slightly shrunken mask (the person's true outline
     // when the subtraction misses a thin rim) while excluding the background clutter. Only the
     // foreground's bounding box grown by the dilation can be in the region, so it is dilated and
@@ -377,8 +374,8 @@ std::vector<Fragment> ExtractEdgeFragments(const cv::Mat& image_bgr, const cv::M
     }
     cv::Mat region = binary(box);
     if (options.foreground_dilation > 0 && !box.empty()) {
-      region = cv::Mat();  // its own image, not binary's pixels
-      cv::dilate(binary(box), region, EllipseKernel(options.foreground_dilation));
+      cv::dilate(binary(box), region_, EllipseKernel(options.foreground_dilation));
+      region = region_;
     }
     const SobelAt sobel(gray);
     for (int y = box.y; y < box.y + box.height; ++y) {
@@ -421,7 +418,8 @@ int DirectionalDistanceTransform::WrappedChannel(float theta) const {
 
 DirectionalDistanceTransform::DirectionalDistanceTransform(const std::vector<Fragment>& fragments,
                                                            int width, int height,
-                                                           const DistanceTransformOptions& options)
+                                                           const DistanceTransformOptions& options,
+                                                           Storage* storage)
     : width_(width),
       height_(height),
       options_(options),
@@ -552,8 +550,17 @@ DirectionalDistanceTransform::DirectionalDistanceTransform(const std::vector<Fra
     total += static_cast<size_t>(q_count) * static_cast<size_t>(s.x1 - s.x0);
   }
   if (total == 0) return;
-  // Not value-initialised: every float is written below.
-  data_ = std::shared_ptr<float[]>(new float[total]);
+  // The storage's buffer when it is free and large enough (use_count 1: no transform holds it,
+  // and none can start to but through this storage), else a new one, with some room for the
+  // next frames. Not value-initialised: every float is written below.
+  if (storage && storage->buffer_ && storage->buffer_.use_count() == 1 &&
+      storage->capacity_ >= total) {
+    data_ = storage->buffer_;
+  } else {
+    const size_t capacity = storage ? total + total / 4 : total;
+    data_ = std::shared_ptr<float[]>(new float[capacity]);
+    if (storage) storage->buffer_ = data_, storage->capacity_ = capacity;
+  }
 
   // Row by row: the Q channel rows of an image row are built (tau, the dense channels' DT, the
   // stamped discs) and relaxed while they are in cache. Rows are independent, so running them
@@ -589,6 +596,14 @@ DirectionalDistanceTransform::DirectionalDistanceTransform(const std::vector<Fra
       RelaxChannels(block, q_count, w, step);
     }
   });
+}
+
+CameraFeatureExtractor& CameraFeatureExtractors::camera(int c) {
+  if (c < 0) throw std::invalid_argument("CameraFeatureExtractors: negative camera index");
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (cameras_.size() <= static_cast<size_t>(c)) cameras_.resize(static_cast<size_t>(c) + 1);
+  if (!cameras_[c]) cameras_[c] = std::make_unique<CameraFeatureExtractor>();
+  return *cameras_[c];
 }
 
 }  // namespace mocap

@@ -760,30 +760,6 @@ TEST(ForegroundExtractorTest, EqualsExtractForegroundForOtherOptionsAndInputs) {
                std::invalid_argument);
 }
 
-// Per camera, concurrently: each camera's masks are its own background's, frame after frame.
-TEST(ForegroundExtractorTest, PerCameraExtractorsConcurrently) {
-  const int cameras = 4;
-  std::vector<ForegroundScene> scenes;
-  for (int c = 0; c < cameras; ++c) scenes.emplace_back(160, 120, 20 + c);
-  const ForegroundOptions options;
-  ForegroundExtractors extractors;
-  for (int frame = 0; frame < 3; ++frame) {
-    std::vector<cv::Mat> got(cameras);
-    cv::parallel_for_(cv::Range(0, cameras), [&](const cv::Range& range) {
-      for (int c = range.start; c < range.end; ++c) {
-        got[c] = extractors.Extract(c, scenes[c].Frame(frame), scenes[c].background, options);
-      }
-    });
-    for (int c = 0; c < cameras; ++c) {
-      EXPECT_TRUE(SameBytes(
-          got[c], ReferenceForeground(scenes[c].Frame(frame), scenes[c].background, options)))
-          << "camera " << c << " frame " << frame;
-    }
-  }
-  EXPECT_THROW(extractors.Extract(-1, scenes[0].Frame(0), scenes[0].background, options),
-               std::invalid_argument);
-}
-
 // A filled rectangle [x0, x1] x [y0, y1] with vertical stripes inside.
 struct RectScene {
   static constexpr int kW = 160, kH = 120, kX0 = 40, kY0 = 30, kX1 = 119, kY1 = 89;
@@ -1069,6 +1045,68 @@ TEST(ExtractForeground, LeavesItsInputsUntouched) {
   ExtractForeground(image, background, options);
   EXPECT_EQ(cv::norm(image, image_copy, cv::NORM_INF), 0.0);
   EXPECT_EQ(cv::norm(background, background_copy, cv::NORM_INF), 0.0);
+}
+
+// Per camera and concurrently, frame after frame (the working memory reused): each camera's
+// foreground, fragments and transform equal the references of its own images.
+TEST(CameraFeatureExtractorTest, EqualsTheReferencesPerCameraConcurrently) {
+  const int cameras = 3;
+  std::vector<ForegroundScene> scenes;
+  for (int c = 0; c < cameras; ++c) scenes.emplace_back(180, 140, 40 + c);
+  const ForegroundOptions fg_options;
+  const EdgeOptions edge_options;
+  DistanceTransformOptions dt_options;
+  dt_options.orientations = 12;
+  dt_options.truncation = 15;
+  CameraFeatureExtractors extractors;
+  std::vector<DirectionalDistanceTransform> kept(cameras);  // frame 1's, alive during frame 2
+  for (int frame = 0; frame < 4; ++frame) {
+    std::vector<cv::Mat> masks(cameras);
+    std::vector<std::vector<Fragment>> fragments(cameras);
+    std::vector<DirectionalDistanceTransform> dts(cameras);
+    cv::parallel_for_(cv::Range(0, cameras), [&](const cv::Range& range) {
+      for (int c = range.start; c < range.end; ++c) {
+        CameraFeatureExtractor& x = extractors.camera(c);
+        const cv::Mat image = scenes[c].Frame(frame);
+        masks[c] = x.Foreground(image, scenes[c].background, fg_options);
+        fragments[c] = x.EdgeFragments(image, masks[c], edge_options);
+        dts[c] = x.DistanceTransform(fragments[c], image.cols, image.rows, dt_options);
+      }
+    });
+    if (frame == 1) kept = dts;
+    for (int c = 0; c < cameras; ++c) {
+      const std::string what = "camera " + std::to_string(c) + " frame " + std::to_string(frame);
+      const cv::Mat image = scenes[c].Frame(frame);
+      const cv::Mat mask = ReferenceForeground(image, scenes[c].background, fg_options);
+      ASSERT_TRUE(SameBytes(masks[c], mask)) << what;
+      const std::vector<Fragment> want = ReferenceEdgeFragments(image, mask, edge_options);
+      ExpectSameFragments(fragments[c], want, what);
+      const reference::DirectionalDT ref(want, image.cols, image.rows, dt_options);
+      for (int y = -1; y <= image.rows; ++y) {
+        for (int x = -1; x <= image.cols; ++x) {
+          for (int q = 0; q < dt_options.orientations; ++q) {
+            const float theta = static_cast<float>((q + 0.5) * kPi / dt_options.orientations);
+            ASSERT_EQ(Bits(dts[c].Lookup(x, y, theta)), Bits(ref.Lookup(x, y, theta)))
+                << what << " x=" << x << " y=" << y << " q=" << q;
+          }
+        }
+      }
+    }
+  }
+  // A transform still held (frame 1's) keeps its values while later frames are built.
+  for (int c = 0; c < cameras; ++c) {
+    const cv::Mat image = scenes[c].Frame(1);
+    const std::vector<Fragment> want = ReferenceEdgeFragments(
+        image, ReferenceForeground(image, scenes[c].background, fg_options), edge_options);
+    const reference::DirectionalDT ref(want, image.cols, image.rows, dt_options);
+    for (int y = 0; y < image.rows; y += 2) {
+      for (int x = 0; x < image.cols; x += 2) {
+        const float theta = static_cast<float>((y % 12 + 0.5) * kPi / 12);
+        ASSERT_EQ(Bits(kept[c].Lookup(x, y, theta)), Bits(ref.Lookup(x, y, theta)));
+      }
+    }
+  }
+  EXPECT_THROW(extractors.camera(-1), std::invalid_argument);
 }
 
 }  // namespace

@@ -60,18 +60,6 @@ class ForegroundExtractor {
   cv::Mat blurred_image_, max_diff_, mask_, labels_, stats_, centroids_;
 };
 
-// One ForegroundExtractor per camera, for a likelihood's PrepareCamera (which runs concurrently
-// for different cameras): Extract(c, ...) is camera c's extractor's, made on first use.
-class ForegroundExtractors {
- public:
-  cv::Mat Extract(int camera, const cv::Mat& image_bgr, const cv::Mat& background_bgr,
-                  const ForegroundOptions& options);
-
- private:
-  std::mutex mutex_;  // guards the vector, not the extractors (one caller per camera)
-  std::vector<std::unique_ptr<ForegroundExtractor>> extractors_;
-};
-
 struct EdgeOptions {
   bool appearance = true;   // "SA" when true (silhouette + appearance), "S" when false
   double canny_low = 40.0;  // Canny hysteresis thresholds on the gray image
@@ -86,6 +74,19 @@ struct EdgeOptions {
 // foreground (theta from the image gradient + pi/2). theta in [0, pi). Deterministic.
 std::vector<Fragment> ExtractEdgeFragments(const cv::Mat& image_bgr, const cv::Mat& foreground,
                                            const EdgeOptions& options);
+
+// ExtractEdgeFragments with its working images kept between calls (one per camera, so that a
+// frame reuses the last one's memory instead of fresh pages). Calls must not overlap.
+class EdgeExtractor {
+ public:
+  // = ExtractEdgeFragments(image_bgr, foreground, options), with the same checks.
+  std::vector<Fragment> Extract(const cv::Mat& image_bgr, const cv::Mat& foreground,
+                                const EdgeOptions& options);
+
+ private:
+  cv::Mat binary_, padded_, mask_f_, mgx_, mgy_, on_boundary_, gray_, edges_, region_;
+  std::vector<std::vector<cv::Point>> contours_;
+};
 
 struct DistanceTransformOptions {
   int orientations = 60;     // Q channels, theta_q = (q + 0.5) pi / Q
@@ -105,9 +106,19 @@ struct DistanceTransformOptions {
 // what the relaxation runs over; a lookup touches one float of it.
 class DirectionalDistanceTransform {
  public:
+  // Memory for the values (~10 MB for a person in a 656x490 image) that a transform built with
+  // it takes over when no transform made from it before still holds it, e.g. once the previous
+  // frame's has been dropped: fresh pages cost more than the transform itself.
+  class Storage {
+   private:
+    friend class DirectionalDistanceTransform;
+    std::shared_ptr<float[]> buffer_;
+    size_t capacity_ = 0;  // floats
+  };
+
   DirectionalDistanceTransform() = default;
   DirectionalDistanceTransform(const std::vector<Fragment>& fragments, int width, int height,
-                               const DistanceTransformOptions& options);
+                               const DistanceTransformOptions& options, Storage* storage = nullptr);
 
   // DT3 at the nearest pixel (round half up) and orientation channel, px. Outside the image (or
   // at a NaN position): the truncation tau.
@@ -155,6 +166,44 @@ class DirectionalDistanceTransform {
   int row0_ = 0, row1_ = 0;  // stored rows [row0_, row1_), spans_[y - row0_]
   std::vector<Span> spans_;
   std::shared_ptr<float[]> data_;  // DT3 of the spans; immutable once built, so copies share it
+};
+
+// The per-frame features of one camera (ExtractForeground, ExtractEdgeFragments and the
+// DirectionalDistanceTransform, bit for bit) with the camera's working memory kept from frame
+// to frame: the blurred background, the working images and the transform's storage. Calls must
+// not overlap.
+class CameraFeatureExtractor {
+ public:
+  cv::Mat Foreground(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
+                     const ForegroundOptions& options) {
+    return foreground_.Extract(image_bgr, background_bgr, options);
+  }
+  std::vector<Fragment> EdgeFragments(const cv::Mat& image_bgr, const cv::Mat& foreground,
+                                      const EdgeOptions& options) {
+    return edges_.Extract(image_bgr, foreground, options);
+  }
+  DirectionalDistanceTransform DistanceTransform(const std::vector<Fragment>& fragments, int width,
+                                                 int height,
+                                                 const DistanceTransformOptions& options) {
+    return DirectionalDistanceTransform(fragments, width, height, options, &dt_storage_);
+  }
+
+ private:
+  ForegroundExtractor foreground_;
+  EdgeExtractor edges_;
+  DirectionalDistanceTransform::Storage dt_storage_;
+};
+
+// One CameraFeatureExtractor per camera, for a likelihood's PrepareCamera (which runs
+// concurrently for different cameras): camera(c) is made on first use and then used by camera
+// c's calls only.
+class CameraFeatureExtractors {
+ public:
+  CameraFeatureExtractor& camera(int c);
+
+ private:
+  std::mutex mutex_;  // guards the vector, not the extractors
+  std::vector<std::unique_ptr<CameraFeatureExtractor>> cameras_;
 };
 
 }  // namespace mocap

@@ -98,9 +98,10 @@ class OcmLikelihood final : public DecomposedLikelihood {
                      EdgePrior* prior) override {
     const Camera& camera = cameras()[c];
     View& v = views_[c];
-    v.foreground = foreground_.Extract(c, image, background(c), options_.foreground);
-    v.fragments = ExtractEdgeFragments(image, v.foreground, options_.edges);
-    v.dt = DirectionalDistanceTransform(v.fragments, camera.width, camera.height, options_.dt);
+    CameraFeatureExtractor& features = features_.camera(c);
+    v.foreground = features.Foreground(image, background(c), options_.foreground);
+    v.fragments = features.EdgeFragments(image, v.foreground, options_.edges);
+    v.dt = features.DistanceTransform(v.fragments, camera.width, camera.height, options_.dt);
     if (prior_mesh) {  // Eq. (9) on Pi^c(X-bar)
       const std::vector<Fragment> pi =
           SynthesizeContourFragments(*prior_mesh, camera, options_.contour);
@@ -109,8 +110,8 @@ class OcmLikelihood final : public DecomposedLikelihood {
     }
   }
 
-  // ExtractForeground per camera, the background blurred once instead of every frame.
-  ForegroundExtractors foreground_;
+  // Per camera: the background blurred once instead of every frame, the working memory kept.
+  CameraFeatureExtractors features_;
 
   void ObserveCamera(int c, ObservationView* view) const override {
     view->foreground = views_[c].foreground;

@@ -152,14 +152,15 @@ class SilhouetteLikelihood final : public DecomposedLikelihood {
   void PrepareCamera(int c, const cv::Mat& image, const Mesh* prior_mesh,
                      EdgePrior* prior) override {
     View& v = views_[c];
-    v.foreground = foreground_.Extract(c, image, background(c), options_.foreground);
-    v.fragments = ExtractEdgeFragments(image, v.foreground, options_.edges);
+    CameraFeatureExtractor& features = features_.camera(c);
+    v.foreground = features.Foreground(image, background(c), options_.foreground);
+    v.fragments = features.EdgeFragments(image, v.foreground, options_.edges);
     Downsample(v.foreground, cameras()[c], &v);
     if (prior_mesh) *prior = LabelPrior(*prior_mesh, cameras()[c], &v);
   }
 
-  // ExtractForeground per camera, the background blurred once instead of every frame.
-  ForegroundExtractors foreground_;
+  // Per camera: the background blurred once instead of every frame, the working memory kept.
+  CameraFeatureExtractors features_;
 
   void ObserveCamera(int c, ObservationView* view) const override {
     view->foreground = views_[c].foreground;
