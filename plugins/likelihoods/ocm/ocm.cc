@@ -105,17 +105,18 @@ class OcmLikelihood final : public DecomposedLikelihood {
                      EdgePrior* prior) override {
     const Camera& camera = cameras()[c];
     View& v = views_[c];
+    CameraFeatureExtractor& features = features_.camera(c);
     {
       profile::Scope scope("prepare/foreground");
-      v.foreground = ExtractForeground(image, background(c), options_.foreground);
+      v.foreground = features.Foreground(image, background(c), options_.foreground);
     }
     {
       profile::Scope scope("prepare/edges");
-      v.fragments = ExtractEdgeFragments(image, v.foreground, options_.edges);
+      v.fragments = features.EdgeFragments(image, v.foreground, options_.edges);
     }
     {
       profile::Scope scope("prepare/distance_transform");
-      v.dt = DirectionalDistanceTransform(v.fragments, camera.width, camera.height, options_.dt);
+      v.dt = features.DistanceTransform(v.fragments, camera.width, camera.height, options_.dt);
     }
     if (prior_mesh) {  // Eq. (9) on Pi^c(X-bar)
       profile::Scope scope("prepare/edge_prior");
@@ -125,6 +126,9 @@ class OcmLikelihood final : public DecomposedLikelihood {
           ComputeEdgePrior(v.fragments, pi, num_links(), options_.Lambda(), options_.temperature);
     }
   }
+
+  // Per camera: the background blurred once instead of every frame, the working memory kept.
+  CameraFeatureExtractors features_;
 
   void ObserveCamera(int c, ObservationView* view) const override {
     view->foreground = views_[c].foreground;

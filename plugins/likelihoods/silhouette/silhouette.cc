@@ -153,13 +153,14 @@ class SilhouetteLikelihood final : public DecomposedLikelihood {
   void PrepareCamera(int c, const cv::Mat& image, const Mesh* prior_mesh,
                      EdgePrior* prior) override {
     View& v = views_[c];
+    CameraFeatureExtractor& features = features_.camera(c);
     {
       profile::Scope scope("prepare/foreground");
-      v.foreground = ExtractForeground(image, background(c), options_.foreground);
+      v.foreground = features.Foreground(image, background(c), options_.foreground);
     }
     {
       profile::Scope scope("prepare/edges");
-      v.fragments = ExtractEdgeFragments(image, v.foreground, options_.edges);
+      v.fragments = features.EdgeFragments(image, v.foreground, options_.edges);
     }
     {
       profile::Scope scope("prepare/downsample");
@@ -168,6 +169,9 @@ class SilhouetteLikelihood final : public DecomposedLikelihood {
     profile::Scope scope("prepare/edge_prior");  // to the end
     if (prior_mesh) *prior = LabelPrior(*prior_mesh, cameras()[c], &v);
   }
+
+  // Per camera: the background blurred once instead of every frame, the working memory kept.
+  CameraFeatureExtractors features_;
 
   void ObserveCamera(int c, ObservationView* view) const override {
     view->foreground = views_[c].foreground;
