@@ -89,7 +89,7 @@ class OcmLikelihood final : public DecomposedLikelihood {
     // Per-camera accumulators of the decomposition, reused across poses.
     std::vector<double> mod_sum;
     std::vector<int> mod_count;
-    std::vector<double> d_obs_double;
+    std::vector<double> link_sum;  // L: sum_i W_{l,i} d(o_i, Pi)
   };
 
   std::unique_ptr<Scratch> NewScratch() const override { return std::make_unique<OcmScratch>(); }
@@ -189,16 +189,22 @@ class OcmLikelihood final : public DecomposedLikelihood {
       s->mod_sum[pi[k].link] += s->d_mod[k];
       ++s->mod_count[pi[k].link];
     }
-    // Converted once per camera, not once per link.
-    // A buffer that only grows: cameras differ in |O|, and an Eigen vector would reallocate.
-    s->d_obs_double.resize(no);
-    Eigen::Map<Eigen::VectorXd> d_obs_double(s->d_obs_double.data(), no);
-    d_obs_double = Eigen::Map<const Eigen::VectorXf>(s->d_obs.data(), no).cast<double>();
+    // a_l = sum_i W_{l,i} d(o_i, Pi), accumulated over i in order for all links at once: W is
+    // L x |O| column-major, so column i is contiguous and the inner loop over the links runs in
+    // SIMD lanes. Each a_l sees the same additions in the same order as a sequential dot
+    // product (what Eigen does on W's strided rows), so the same bits.
     const EdgePrior& prior = edge_prior(c);
+    s->link_sum.assign(L, 0.0);
+    double* a = s->link_sum.data();
+    const double* w = prior.weights.data();
+    for (int i = 0; i < no; ++i) {
+      const double d = s->d_obs[i];
+      const double* wi = w + static_cast<std::ptrdiff_t>(i) * L;
+      for (int l = 0; l < L; ++l) a[l] += wi[l] * d;
+    }
     for (int l = 0; l < L; ++l) {
-      const double a = prior.weights.row(l).dot(d_obs_double);
       const double b = s->mod_count[l] > 0 ? s->mod_sum[l] / s->mod_count[l] : mean_mod;
-      link_cost[l] = a + b;
+      link_cost[l] = a[l] + b;
     }
     return psi;
   }
