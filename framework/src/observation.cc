@@ -222,8 +222,10 @@ cv::Mat ExtractForeground(const cv::Mat& image_bgr, const cv::Mat& background_bg
 }
 
 cv::Mat ForegroundExtractor::Extract(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
-                                     const ForegroundOptions& options) {
+                                     const ForegroundOptions& options, FeatureWorkspace* work) {
   CheckForegroundInputs(image_bgr, background_bgr, "ForegroundExtractor");
+  FeatureWorkspace local;
+  FeatureWorkspace& w = work ? *work : local;
 
   // Blurring both images before differencing suppresses sensor noise and JPEG artefacts that
   // would otherwise survive the threshold as isolated pixels. Blurred into the extractor's own
@@ -243,21 +245,21 @@ cv::Mat ForegroundExtractor::Extract(const cv::Mat& image_bgr, const cv::Mat& ba
       background_sigma_ = options.blur_sigma;
       cv::GaussianBlur(background_bgr, blurred_background_, cv::Size(0, 0), options.blur_sigma);
     }
-    cv::GaussianBlur(image_bgr, blurred_image_, cv::Size(0, 0), options.blur_sigma);
-    image = &blurred_image_;
+    cv::GaussianBlur(image_bgr, w.blurred_image, cv::Size(0, 0), options.blur_sigma);
+    image = &w.blurred_image;
     background = &blurred_background_;
   }
 
   // Max over B, G, R: a change in any channel counts (chromatic changes at equal brightness).
-  MaxAbsDiff(*image, *background, &max_diff_);
-  cv::threshold(max_diff_, mask_, options.threshold, 255, cv::THRESH_BINARY);
+  MaxAbsDiff(*image, *background, &w.max_diff);
+  cv::threshold(w.max_diff, w.mask, options.threshold, 255, cv::THRESH_BINARY);
 
   // Opening removes specks smaller than the kernel, closing then fills small holes and gaps.
   if (options.open_radius > 0) {
-    cv::morphologyEx(mask_, mask_, cv::MORPH_OPEN, EllipseKernel(options.open_radius));
+    cv::morphologyEx(w.mask, w.mask, cv::MORPH_OPEN, EllipseKernel(options.open_radius));
   }
   if (options.close_radius > 0) {
-    cv::morphologyEx(mask_, mask_, cv::MORPH_CLOSE, EllipseKernel(options.close_radius));
+    cv::morphologyEx(w.mask, w.mask, cv::MORPH_CLOSE, EllipseKernel(options.close_radius));
   }
 
   // Keep only components comparable to the largest one (the person, possibly split in parts);
@@ -265,17 +267,18 @@ cv::Mat ForegroundExtractor::Extract(const cv::Mat& image_bgr, const cv::Mat& ba
   // bounding box of the mask, so they are labelled there only (the same components, areas and
   // kept pixels; outside it the result is 0), into a sub-view of a full-size label image that is
   // kept between calls.
-  cv::Mat result = cv::Mat::zeros(mask_.size(), CV_8U);
-  const cv::Rect box = cv::boundingRect(mask_);
+  cv::Mat result = cv::Mat::zeros(w.mask.size(), CV_8U);
+  const cv::Rect box = cv::boundingRect(w.mask);
   if (box.empty()) return result;
-  if (labels_.size() != mask_.size()) labels_.create(mask_.size(), CV_32S);
-  cv::Mat labels = labels_(cv::Rect(0, 0, box.width, box.height));
-  const int n = cv::connectedComponentsWithStats(mask_(box), labels, stats_, centroids_, 8, CV_32S);
+  if (w.labels.size() != w.mask.size()) w.labels.create(w.mask.size(), CV_32S);
+  cv::Mat labels = w.labels(cv::Rect(0, 0, box.width, box.height));
+  const int n =
+      cv::connectedComponentsWithStats(w.mask(box), labels, w.stats, w.centroids, 8, CV_32S);
   int largest = 0;
-  for (int i = 1; i < n; ++i) largest = std::max(largest, stats_.at<int>(i, cv::CC_STAT_AREA));
+  for (int i = 1; i < n; ++i) largest = std::max(largest, w.stats.at<int>(i, cv::CC_STAT_AREA));
   std::vector<uint8_t> keep(static_cast<size_t>(std::max(n, 1)), 0);
   for (int i = 1; i < n; ++i) {
-    keep[i] = stats_.at<int>(i, cv::CC_STAT_AREA) >= options.min_area_fraction * largest ? 255 : 0;
+    keep[i] = w.stats.at<int>(i, cv::CC_STAT_AREA) >= options.min_area_fraction * largest ? 255 : 0;
   }
   for (int y = 0; y < box.height; ++y) {
     const int* l = labels.ptr<int>(y);
@@ -286,12 +289,7 @@ cv::Mat ForegroundExtractor::Extract(const cv::Mat& image_bgr, const cv::Mat& ba
 }
 
 std::vector<Fragment> ExtractEdgeFragments(const cv::Mat& image_bgr, const cv::Mat& foreground,
-                                           const EdgeOptions& options) {
-  return EdgeExtractor().Extract(image_bgr, foreground, options);
-}
-
-std::vector<Fragment> EdgeExtractor::Extract(const cv::Mat& image_bgr, const cv::Mat& foreground,
-                                             const EdgeOptions& options) {
+                                           const EdgeOptions& options, FeatureWorkspace* work) {
   if (foreground.empty() || foreground.type() != CV_8UC1) {
     throw std::invalid_argument("ExtractEdgeFragments: foreground must be a non-empty CV_8UC1");
   }
@@ -305,37 +303,39 @@ std::vector<Fragment> EdgeExtractor::Extract(const cv::Mat& image_bgr, const cv:
                                   ") differ in size");
     }
   }
+  FeatureWorkspace local;
+  FeatureWorkspace& w = work ? *work : local;
   const int width = foreground.cols, height = foreground.rows;
-  cv::compare(foreground, 0, binary_, cv::CMP_GT);
-  const cv::Mat& binary = binary_;
+  cv::compare(foreground, 0, w.binary, cv::CMP_GT);
+  const cv::Mat& binary = w.binary;
 
   // --- Silhouette fragments: boundary pixels of the mask. ---
   // A 1 px zero border makes regions touching the image border close their contours there
   // regardless of how an OpenCV version treats the outermost row/column (older documentation
   // warns that such contours are clipped); the offset maps points back.
-  cv::copyMakeBorder(binary, padded_, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
-  std::vector<std::vector<cv::Point>>& contours = contours_;
-  cv::findContours(padded_, contours, cv::RETR_LIST, cv::CHAIN_APPROX_NONE, cv::Point(-1, -1));
+  cv::copyMakeBorder(binary, w.padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  std::vector<std::vector<cv::Point>>& contours = w.contours;
+  cv::findContours(w.padded, contours, cv::RETR_LIST, cv::CHAIN_APPROX_NONE, cv::Point(-1, -1));
 
   // theta from the gradient of the smoothed mask: the raw mask gradient only takes 8 directions
   // on a staircase boundary, smoothing over ~sigma px averages it into the true normal.
   // (These float filters stay whole-image OpenCV calls: evaluating them at the boundary pixels
   // only would have to reproduce OpenCV's summation order in each of its SIMD paths.)
-  cv::Mat& mask_f = mask_f_;
+  cv::Mat& mask_f = w.mask_f;
   binary.convertTo(mask_f, CV_32F, 1.0 / 255.0);
   if (options.mask_smoothing_sigma > 0.0) {
     cv::GaussianBlur(mask_f, mask_f, cv::Size(0, 0), options.mask_smoothing_sigma);
   }
-  const cv::Mat& mgx = mgx_;
-  const cv::Mat& mgy = mgy_;
-  cv::Sobel(mask_f, mgx_, CV_32F, 1, 0, 3);
-  cv::Sobel(mask_f, mgy_, CV_32F, 0, 1, 3);
+  const cv::Mat& mgx = w.mgx;
+  const cv::Mat& mgy = w.mgy;
+  cv::Sobel(mask_f, w.mgx, CV_32F, 1, 0, 3);
+  cv::Sobel(mask_f, w.mgy, CV_32F, 0, 1, 3);
 
   // A pixel can occur in several contours (or twice in one, on 1 px wide parts); the set of
   // boundary pixels is what is wanted, so duplicates are dropped (first occurrence kept).
-  on_boundary_.create(height, width, CV_8U);
-  on_boundary_.setTo(0);
-  cv::Mat& on_boundary = on_boundary_;
+  w.on_boundary.create(height, width, CV_8U);
+  w.on_boundary.setTo(0);
+  cv::Mat& on_boundary = w.on_boundary;
   std::vector<Fragment> fragments;
   for (const auto& contour : contours) {
     for (const cv::Point& p : contour) {
@@ -355,13 +355,13 @@ std::vector<Fragment> EdgeExtractor::Extract(const cv::Mat& image_bgr, const cv:
   if (options.appearance) {
     cv::Mat gray;  // the extractor's own image, or the caller's gray one (never written)
     if (image_bgr.channels() == 3) {
-      cv::cvtColor(image_bgr, gray_, cv::COLOR_BGR2GRAY);
-      gray = gray_;
+      cv::cvtColor(image_bgr, w.gray, cv::COLOR_BGR2GRAY);
+      gray = w.gray;
     } else {
       gray = image_bgr;
     }
-    const cv::Mat& edges = edges_;
-    cv::Canny(gray, edges_, options.canny_low, options.canny_high);
+    const cv::Mat& edges = w.edges;
+    cv::Canny(gray, w.edges, options.canny_low, options.canny_high);
     // Dilation keeps edges just outside a slightly shrunken mask (the person's true outline
     // when the subtraction misses a thin rim) while excluding the background clutter. Only the
     // foreground's bounding box grown by the dilation can be in the region, so it is dilated and
@@ -374,8 +374,8 @@ std::vector<Fragment> EdgeExtractor::Extract(const cv::Mat& image_bgr, const cv:
     }
     cv::Mat region = binary(box);
     if (options.foreground_dilation > 0 && !box.empty()) {
-      cv::dilate(binary(box), region_, EllipseKernel(options.foreground_dilation));
-      region = region_;
+      cv::dilate(binary(box), w.region, EllipseKernel(options.foreground_dilation));
+      region = w.region;
     }
     const SobelAt sobel(gray);
     for (int y = box.y; y < box.y + box.height; ++y) {
@@ -598,12 +598,58 @@ DirectionalDistanceTransform::DirectionalDistanceTransform(const std::vector<Fra
   });
 }
 
-CameraFeatureExtractor& CameraFeatureExtractors::camera(int c) {
+CameraFeatureExtractors::Camera& CameraFeatureExtractors::camera(int c) {
   if (c < 0) throw std::invalid_argument("CameraFeatureExtractors: negative camera index");
   std::lock_guard<std::mutex> lock(mutex_);
   if (cameras_.size() <= static_cast<size_t>(c)) cameras_.resize(static_cast<size_t>(c) + 1);
-  if (!cameras_[c]) cameras_[c] = std::make_unique<CameraFeatureExtractor>();
+  if (!cameras_[c]) cameras_[c] = std::make_unique<Camera>();
   return *cameras_[c];
+}
+
+// Takes an idle workspace (or a new one) and gives it back when the call is over.
+class CameraFeatureExtractors::Borrowed {
+ public:
+  explicit Borrowed(CameraFeatureExtractors* owner) : owner_(owner) {
+    std::lock_guard<std::mutex> lock(owner_->mutex_);
+    if (owner_->idle_.empty()) {
+      work_ = std::make_unique<FeatureWorkspace>();
+    } else {
+      work_ = std::move(owner_->idle_.back());
+      owner_->idle_.pop_back();
+    }
+  }
+  ~Borrowed() {
+    std::lock_guard<std::mutex> lock(owner_->mutex_);
+    owner_->idle_.push_back(std::move(work_));
+  }
+  Borrowed(const Borrowed&) = delete;
+  Borrowed& operator=(const Borrowed&) = delete;
+  FeatureWorkspace* get() const { return work_.get(); }
+
+ private:
+  CameraFeatureExtractors* owner_;
+  std::unique_ptr<FeatureWorkspace> work_;
+};
+
+cv::Mat CameraFeatureExtractors::Foreground(int camera_index, const cv::Mat& image_bgr,
+                                            const cv::Mat& background_bgr,
+                                            const ForegroundOptions& options) {
+  Camera& c = camera(camera_index);
+  const Borrowed work(this);
+  return c.foreground.Extract(image_bgr, background_bgr, options, work.get());
+}
+
+std::vector<Fragment> CameraFeatureExtractors::EdgeFragments(const cv::Mat& image_bgr,
+                                                             const cv::Mat& foreground,
+                                                             const EdgeOptions& options) {
+  const Borrowed work(this);
+  return ExtractEdgeFragments(image_bgr, foreground, options, work.get());
+}
+
+DirectionalDistanceTransform CameraFeatureExtractors::DistanceTransform(
+    int camera_index, const std::vector<Fragment>& fragments, int width, int height,
+    const DistanceTransformOptions& options) {
+  return DirectionalDistanceTransform(fragments, width, height, options, &camera(camera_index).dt);
 }
 
 }  // namespace mocap

@@ -1066,11 +1066,10 @@ TEST(CameraFeatureExtractorTest, EqualsTheReferencesPerCameraConcurrently) {
     std::vector<DirectionalDistanceTransform> dts(cameras);
     cv::parallel_for_(cv::Range(0, cameras), [&](const cv::Range& range) {
       for (int c = range.start; c < range.end; ++c) {
-        CameraFeatureExtractor& x = extractors.camera(c);
         const cv::Mat image = scenes[c].Frame(frame);
-        masks[c] = x.Foreground(image, scenes[c].background, fg_options);
-        fragments[c] = x.EdgeFragments(image, masks[c], edge_options);
-        dts[c] = x.DistanceTransform(fragments[c], image.cols, image.rows, dt_options);
+        masks[c] = extractors.Foreground(c, image, scenes[c].background, fg_options);
+        fragments[c] = extractors.EdgeFragments(image, masks[c], edge_options);
+        dts[c] = extractors.DistanceTransform(c, fragments[c], image.cols, image.rows, dt_options);
       }
     });
     if (frame == 1) kept = dts;
@@ -1106,7 +1105,32 @@ TEST(CameraFeatureExtractorTest, EqualsTheReferencesPerCameraConcurrently) {
       }
     }
   }
-  EXPECT_THROW(extractors.camera(-1), std::invalid_argument);
+  EXPECT_THROW(extractors.Foreground(-1, scenes[0].Frame(0), scenes[0].background, fg_options),
+               std::invalid_argument);
+}
+
+// One workspace through images of other sizes, options and contents, in turn: what it holds from
+// a call never shows in the next one's result.
+TEST(FeatureWorkspaceTest, ReusedAcrossSizesAndOptions) {
+  FeatureWorkspace work;
+  ForegroundExtractor extractor;
+  const ForegroundScene a(200, 150, 51), b(131, 97, 52);
+  EdgeOptions sa, s;
+  s.appearance = false;
+  ForegroundOptions no_blur;
+  no_blur.blur_sigma = 0, no_blur.close_radius = 0;
+  for (int k = 0; k < 6; ++k) {
+    const ForegroundScene& scene = k % 2 ? b : a;
+    const ForegroundOptions& fg_options = k % 3 == 2 ? no_blur : ForegroundOptions();
+    const EdgeOptions& edge_options = k % 3 == 1 ? s : sa;
+    const cv::Mat image = scene.Frame(k);
+    const cv::Mat mask = extractor.Extract(image, scene.background, fg_options, &work);
+    const cv::Mat want = ReferenceForeground(image, scene.background, fg_options);
+    ASSERT_TRUE(SameBytes(mask, want)) << "call " << k;
+    ExpectSameFragments(ExtractEdgeFragments(image, mask, edge_options, &work),
+                        ReferenceEdgeFragments(image, want, edge_options),
+                        "call " + std::to_string(k));
+  }
 }
 
 }  // namespace

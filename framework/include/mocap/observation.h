@@ -42,22 +42,31 @@ struct ForegroundOptions {
 cv::Mat ExtractForeground(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
                           const ForegroundOptions& options);
 
+// Working images of ExtractForeground and ExtractEdgeFragments. Passed to them and kept, a
+// frame reuses the previous one's memory instead of fresh pages (a page fault each, ~4 us on a
+// VM, which adds up to more than some of the steps). One per concurrent caller; what it holds
+// between calls means nothing.
+struct FeatureWorkspace {
+  cv::Mat blurred_image, max_diff, mask, labels, stats, centroids;             // foreground
+  cv::Mat binary, padded, mask_f, mgx, mgy, on_boundary, gray, edges, region;  // fragments
+  std::vector<std::vector<cv::Point>> contours;
+};
+
 // ExtractForeground with a memory, for the frames of one camera: the same masks bit for bit,
 // without blurring the (unchanging) background again every frame. The blurred background is
 // kept and made anew only when a call brings other background pixels (compared in full, so a
-// changed background is never missed) or another blur_sigma; the working images are kept
-// between calls as well. Calls on one extractor must not overlap.
+// changed background is never missed) or another blur_sigma. Calls must not overlap.
 class ForegroundExtractor {
  public:
-  // = ExtractForeground(image_bgr, background_bgr, options), with the same checks.
+  // = ExtractForeground(image_bgr, background_bgr, options), with the same checks; `work`, if
+  // given, holds the working images.
   cv::Mat Extract(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
-                  const ForegroundOptions& options);
+                  const ForegroundOptions& options, FeatureWorkspace* work = nullptr);
 
  private:
   cv::Mat background_;           // a copy of the last background that was blurred
   double background_sigma_ = 0;  // and its blur_sigma
   cv::Mat blurred_background_;
-  cv::Mat blurred_image_, max_diff_, mask_, labels_, stats_, centroids_;
 };
 
 struct EdgeOptions {
@@ -72,21 +81,10 @@ struct EdgeOptions {
 // Oriented observation fragments O^c: silhouette boundary pixels (theta from the smoothed mask's
 // gradient + pi/2) and, with `appearance`, Canny edges of the gray image inside the dilated
 // foreground (theta from the image gradient + pi/2). theta in [0, pi). Deterministic.
+// `work`, if given, holds the working images.
 std::vector<Fragment> ExtractEdgeFragments(const cv::Mat& image_bgr, const cv::Mat& foreground,
-                                           const EdgeOptions& options);
-
-// ExtractEdgeFragments with its working images kept between calls (one per camera, so that a
-// frame reuses the last one's memory instead of fresh pages). Calls must not overlap.
-class EdgeExtractor {
- public:
-  // = ExtractEdgeFragments(image_bgr, foreground, options), with the same checks.
-  std::vector<Fragment> Extract(const cv::Mat& image_bgr, const cv::Mat& foreground,
-                                const EdgeOptions& options);
-
- private:
-  cv::Mat binary_, padded_, mask_f_, mgx_, mgy_, on_boundary_, gray_, edges_, region_;
-  std::vector<std::vector<cv::Point>> contours_;
-};
+                                           const EdgeOptions& options,
+                                           FeatureWorkspace* work = nullptr);
 
 struct DistanceTransformOptions {
   int orientations = 60;     // Q channels, theta_q = (q + 0.5) pi / Q
@@ -168,42 +166,33 @@ class DirectionalDistanceTransform {
   std::shared_ptr<float[]> data_;  // DT3 of the spans; immutable once built, so copies share it
 };
 
-// The per-frame features of one camera (ExtractForeground, ExtractEdgeFragments and the
-// DirectionalDistanceTransform, bit for bit) with the camera's working memory kept from frame
-// to frame: the blurred background, the working images and the transform's storage. Calls must
-// not overlap.
-class CameraFeatureExtractor {
- public:
-  cv::Mat Foreground(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
-                     const ForegroundOptions& options) {
-    return foreground_.Extract(image_bgr, background_bgr, options);
-  }
-  std::vector<Fragment> EdgeFragments(const cv::Mat& image_bgr, const cv::Mat& foreground,
-                                      const EdgeOptions& options) {
-    return edges_.Extract(image_bgr, foreground, options);
-  }
-  DirectionalDistanceTransform DistanceTransform(const std::vector<Fragment>& fragments, int width,
-                                                 int height,
-                                                 const DistanceTransformOptions& options) {
-    return DirectionalDistanceTransform(fragments, width, height, options, &dt_storage_);
-  }
-
- private:
-  ForegroundExtractor foreground_;
-  EdgeExtractor edges_;
-  DirectionalDistanceTransform::Storage dt_storage_;
-};
-
-// One CameraFeatureExtractor per camera, for a likelihood's PrepareCamera (which runs
-// concurrently for different cameras): camera(c) is made on first use and then used by camera
-// c's calls only.
+// A likelihood's frame features per camera (ExtractForeground, ExtractEdgeFragments and the
+// DirectionalDistanceTransform, bit for bit) for its PrepareCamera, which runs concurrently for
+// different cameras. What a camera needs from frame to frame is kept per camera (the blurred
+// background, the transform's storage); the working images are in workspaces shared by all
+// cameras, one per concurrent call, so that there are as many as threads, not as cameras.
+// Calls for one camera must not overlap.
 class CameraFeatureExtractors {
  public:
-  CameraFeatureExtractor& camera(int c);
+  cv::Mat Foreground(int camera, const cv::Mat& image_bgr, const cv::Mat& background_bgr,
+                     const ForegroundOptions& options);
+  std::vector<Fragment> EdgeFragments(const cv::Mat& image_bgr, const cv::Mat& foreground,
+                                      const EdgeOptions& options);
+  DirectionalDistanceTransform DistanceTransform(int camera, const std::vector<Fragment>& fragments,
+                                                 int width, int height,
+                                                 const DistanceTransformOptions& options);
 
  private:
-  std::mutex mutex_;  // guards the vector, not the extractors
-  std::vector<std::unique_ptr<CameraFeatureExtractor>> cameras_;
+  struct Camera {
+    ForegroundExtractor foreground;
+    DirectionalDistanceTransform::Storage dt;
+  };
+  class Borrowed;  // a workspace taken from the pool for one call
+  Camera& camera(int c);
+
+  std::mutex mutex_;  // guards the two vectors, not their elements
+  std::vector<std::unique_ptr<Camera>> cameras_;
+  std::vector<std::unique_ptr<FeatureWorkspace>> idle_;  // workspaces not in use
 };
 
 }  // namespace mocap

@@ -98,10 +98,9 @@ class OcmLikelihood final : public DecomposedLikelihood {
                      EdgePrior* prior) override {
     const Camera& camera = cameras()[c];
     View& v = views_[c];
-    CameraFeatureExtractor& features = features_.camera(c);
-    v.foreground = features.Foreground(image, background(c), options_.foreground);
-    v.fragments = features.EdgeFragments(image, v.foreground, options_.edges);
-    v.dt = features.DistanceTransform(v.fragments, camera.width, camera.height, options_.dt);
+    v.foreground = features_.Foreground(c, image, background(c), options_.foreground);
+    v.fragments = features_.EdgeFragments(image, v.foreground, options_.edges);
+    v.dt = features_.DistanceTransform(c, v.fragments, camera.width, camera.height, options_.dt);
     if (prior_mesh) {  // Eq. (9) on Pi^c(X-bar)
       const std::vector<Fragment> pi =
           SynthesizeContourFragments(*prior_mesh, camera, options_.contour);

@@ -152,9 +152,8 @@ class SilhouetteLikelihood final : public DecomposedLikelihood {
   void PrepareCamera(int c, const cv::Mat& image, const Mesh* prior_mesh,
                      EdgePrior* prior) override {
     View& v = views_[c];
-    CameraFeatureExtractor& features = features_.camera(c);
-    v.foreground = features.Foreground(image, background(c), options_.foreground);
-    v.fragments = features.EdgeFragments(image, v.foreground, options_.edges);
+    v.foreground = features_.Foreground(c, image, background(c), options_.foreground);
+    v.fragments = features_.EdgeFragments(image, v.foreground, options_.edges);
     Downsample(v.foreground, cameras()[c], &v);
     if (prior_mesh) *prior = LabelPrior(*prior_mesh, cameras()[c], &v);
   }
