@@ -265,13 +265,14 @@ cv::Mat ForegroundExtractor::Extract(const cv::Mat& image_bgr, const cv::Mat& ba
   // Keep only components comparable to the largest one (the person, possibly split in parts);
   // small blobs from shadows or moving background are dropped. Every component lies in the
   // bounding box of the mask, so they are labelled there only (the same components, areas and
-  // kept pixels; outside it the result is 0), into a sub-view of a full-size label image that is
-  // kept between calls.
+  // kept pixels; outside it the result is 0), into the workspace's label buffer (a header of
+  // the box's shape over it: connectedComponents keeps a matching output as it is).
   cv::Mat result = cv::Mat::zeros(w.mask.size(), CV_8U);
   const cv::Rect box = cv::boundingRect(w.mask);
   if (box.empty()) return result;
-  if (w.labels.size() != w.mask.size()) w.labels.create(w.mask.size(), CV_32S);
-  cv::Mat labels = w.labels(cv::Rect(0, 0, box.width, box.height));
+  const size_t box_area = static_cast<size_t>(box.area());
+  if (w.labels.total() < box_area) w.labels.create(1, static_cast<int>(box_area), CV_32S);
+  cv::Mat labels(box.height, box.width, CV_32S, w.labels.data);
   const int n =
       cv::connectedComponentsWithStats(w.mask(box), labels, w.stats, w.centroids, 8, CV_32S);
   int largest = 0;
