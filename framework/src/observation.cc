@@ -3,6 +3,7 @@
 #include "mocap/observation.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -138,6 +139,7 @@ bool RelaxRowLowered(float* dst, const float* src, int width, float step) {
 //    a shortest path follows for at most floor(Q/2) steps, and which can stop at the first
 //    channel row it leaves unchanged (the passes beyond would then repeat the forward pass);
 //  * the same backwards.
+// FDCM's final clamp at tau is a no-op: every DT_q is <= tau and the passes only lower values.
 void RelaxChannels(float* block, int q_count, int width, float step) {
   if (q_count == 1) return;  // circdist is always 0
   auto row = [&](int q) { return block + static_cast<size_t>(q) * width; };
@@ -556,6 +558,8 @@ DirectionalDistanceTransform::DirectionalDistanceTransform(const std::vector<Fra
   // next frames. Not value-initialised: every float is written below.
   if (storage && storage->buffer_ && storage->buffer_.use_count() == 1 &&
       storage->capacity_ >= total) {
+    // The last other owner released it (an acq_rel decrement) before: see its reads finished.
+    std::atomic_thread_fence(std::memory_order_acquire);
     data_ = storage->buffer_;
   } else {
     const size_t capacity = storage ? total + total / 4 : total;

@@ -55,7 +55,9 @@ struct FeatureWorkspace {
 // ExtractForeground with a memory, for the frames of one camera: the same masks bit for bit,
 // without blurring the (unchanging) background again every frame. The blurred background is
 // kept and made anew only when a call brings other background pixels (compared in full, so a
-// changed background is never missed) or another blur_sigma. Calls must not overlap.
+// changed background is never missed) or another blur_sigma; a background that is a sub-view
+// of a larger image is blurred every call (its blur reads the pixels around it). Calls must not
+// overlap.
 class ForegroundExtractor {
  public:
   // = ExtractForeground(image_bgr, background_bgr, options), with the same checks; `work`, if
