@@ -105,18 +105,17 @@ class OcmLikelihood final : public DecomposedLikelihood {
                      EdgePrior* prior) override {
     const Camera& camera = cameras()[c];
     View& v = views_[c];
-    CameraFeatureExtractor& features = features_.camera(c);
     {
       profile::Scope scope("prepare/foreground");
-      v.foreground = features.Foreground(image, background(c), options_.foreground);
+      v.foreground = features_.Foreground(c, image, background(c), options_.foreground);
     }
     {
       profile::Scope scope("prepare/edges");
-      v.fragments = features.EdgeFragments(image, v.foreground, options_.edges);
+      v.fragments = features_.EdgeFragments(image, v.foreground, options_.edges);
     }
     {
       profile::Scope scope("prepare/distance_transform");
-      v.dt = features.DistanceTransform(v.fragments, camera.width, camera.height, options_.dt);
+      v.dt = features_.DistanceTransform(c, v.fragments, camera.width, camera.height, options_.dt);
     }
     if (prior_mesh) {  // Eq. (9) on Pi^c(X-bar)
       profile::Scope scope("prepare/edge_prior");

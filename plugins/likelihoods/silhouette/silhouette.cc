@@ -153,14 +153,13 @@ class SilhouetteLikelihood final : public DecomposedLikelihood {
   void PrepareCamera(int c, const cv::Mat& image, const Mesh* prior_mesh,
                      EdgePrior* prior) override {
     View& v = views_[c];
-    CameraFeatureExtractor& features = features_.camera(c);
     {
       profile::Scope scope("prepare/foreground");
-      v.foreground = features.Foreground(image, background(c), options_.foreground);
+      v.foreground = features_.Foreground(c, image, background(c), options_.foreground);
     }
     {
       profile::Scope scope("prepare/edges");
-      v.fragments = features.EdgeFragments(image, v.foreground, options_.edges);
+      v.fragments = features_.EdgeFragments(image, v.foreground, options_.edges);
     }
     {
       profile::Scope scope("prepare/downsample");
