@@ -15,11 +15,14 @@
 //   plugin.h (PluginInfo), config.h (ConfigNode), types.h (State, Fragment, Mesh), camera.h,
 //   body_model.h (BodyModel, LinkInfo), skeleton.h (SkeletonBodyModel, BodyDimensions: the base
 //   class of the model plugins), likelihood.h (Likelihood, FrameInput, CostBatch,
-//   ObservationView), search.h (SearchStage, SearchContext).
+//   ObservationView), search.h (SearchStage, SearchContext), and decomposed_likelihood.h (the
+//   base class of the likelihood plugins: its virtual functions are called into the plugin).
 // The other headers (observation.h, render.h, edge_prior.h, decomposition.h, particles.h,
 // skinned_mesh.h, ...) are the layers' library API, which plugins call but never hand back to the
 // host: an incompatible change there means rebuilding the plugins that use it, not a bump.
-#define MOCAP_PLUGIN_ABI_VERSION 2
+// 3: DecomposedLikelihood::BeginPose (a new virtual function); DirectionalDistanceTransform's
+//    layout and its inline Lookup (a plugin built against 2 would read the old layout).
+#define MOCAP_PLUGIN_ABI_VERSION 3
 
 #define MOCAP_EXPORT __attribute__((visibility("default")))
 
