@@ -238,7 +238,7 @@ TEST_F(EndToEnd, PluginFoldersAddToTheBuiltInOnes) {
 
 TEST_F(EndToEnd, VersionNamesTheReleaseTheCommitAndThePluginAbi) {
   const std::string dir = testing::FreshDir("e2e_version");
-  for (const std::string& command : {" --version", " version"}) {
+  for (const char* command : {" --version", " version"}) {
     ASSERT_EQ(testing::Shell(kMocap + command, dir + "/log"), 0) << ReadFile(dir + "/log");
     const std::string out = ReadFile(dir + "/log");
     EXPECT_EQ(out.rfind(std::string("mocap ") + MOCAP_VERSION + "\n", 0), 0u) << out;

@@ -429,8 +429,12 @@ TEST_F(FaultInjection, ConcurrentRunsOnOneOutAreRefusedOrWaitedForNeverMixed) {
     const int ra = Wait(a), rb = Wait(b);
     const std::string la = ReadFile(dir + "/a.log"), lb = ReadFile(dir + "/b.log");
     EXPECT_TRUE(ra == 0 || rb == 0) << la << lb;
-    if (ra != 0) EXPECT_NE(la.find("another mocap (pid"), std::string::npos) << la;
-    if (rb != 0) EXPECT_NE(lb.find("another mocap (pid"), std::string::npos) << lb;
+    if (ra != 0) {
+      EXPECT_NE(la.find("another mocap (pid"), std::string::npos) << la;
+    }
+    if (rb != 0) {
+      EXPECT_NE(lb.find("another mocap (pid"), std::string::npos) << lb;
+    }
     EXPECT_EQ(Results(out), reference);
     EXPECT_TRUE(Leftovers(out).empty());
   }

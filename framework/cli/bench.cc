@@ -2,6 +2,7 @@
 // a sequence (by default a small synthetic one), where the time of a frame goes (the split, by
 // the stage profiler of profile.h), and with --scaling how the cost grows with threads,
 // particles, cameras and triangles. Speed lives here, never in unit tests.
+#include <filesystem>
 #include <iostream>
 #include <set>
 
@@ -85,6 +86,11 @@ int Bench(const std::vector<std::string>& args) {
   if (!vm.count("poses")) poses = scaling ? 100 : 200;
   if (frames < 1 || poses < 1 || cameras < 0) {
     throw po::error("--frames and --poses must be at least 1, --cameras at least 0");
+  }
+  // Refused before minutes of timing rather than after: the figures replace a file, never a
+  // folder.
+  if (!json_path.empty() && std::filesystem::is_directory(json_path)) {
+    throw po::error("--json " + json_path + ": is a folder; give a file name");
   }
   auto limit = common.LimitThreads();
   auto registry = common.LoadRegistry();

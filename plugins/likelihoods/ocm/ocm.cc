@@ -126,9 +126,6 @@ class OcmLikelihood final : public DecomposedLikelihood {
     }
   }
 
-  // Per camera: the background blurred once instead of every frame, the working memory kept.
-  CameraFeatureExtractors features_;
-
   void ObserveCamera(int c, ObservationView* view) const override {
     view->foreground = views_[c].foreground;
     view->fragments = views_[c].fragments;
@@ -209,6 +206,8 @@ class OcmLikelihood final : public DecomposedLikelihood {
   }
 
   OcmOptions options_;
+  // Per camera: the background blurred once instead of every frame, the working memory kept.
+  CameraFeatureExtractors features_;
   std::vector<View> views_;
 };
 

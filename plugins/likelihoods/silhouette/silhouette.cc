@@ -169,9 +169,6 @@ class SilhouetteLikelihood final : public DecomposedLikelihood {
     if (prior_mesh) *prior = LabelPrior(*prior_mesh, cameras()[c], &v);
   }
 
-  // Per camera: the background blurred once instead of every frame, the working memory kept.
-  CameraFeatureExtractors features_;
-
   void ObserveCamera(int c, ObservationView* view) const override {
     view->foreground = views_[c].foreground;
     view->fragments = views_[c].fragments;
@@ -330,6 +327,8 @@ class SilhouetteLikelihood final : public DecomposedLikelihood {
   }
 
   SilhouetteOptions options_;
+  // Per camera: the background blurred once instead of every frame, the working memory kept.
+  CameraFeatureExtractors features_;
   std::vector<View> views_;
 };
 
