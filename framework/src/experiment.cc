@@ -111,6 +111,9 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
                    {"evaluations", result.evaluations},
                    {"layer_costs", result.layer_costs},
                    {"pose", StateToJson(x)}};
+    if (result.residual_evaluations > 0) {
+      record["residual_evaluations"] = result.residual_evaluations;
+    }
     if (seq.states()[f].size() == x.size()) {
       CostBatch diag;
       tracker.likelihood().Evaluate({x, seq.states()[f]}, &diag);

@@ -244,7 +244,8 @@ void ComputeFaceNormals(const Mesh& mesh, std::vector<Eigen::Vector3f>* normals)
 void SynthesizeContourFragments(const Mesh& mesh, const Camera& camera,
                                 const ContourOptions& options, ContourScratch* scratch,
                                 std::vector<Fragment>* out,
-                                const std::vector<Eigen::Vector3f>* face_normals) {
+                                const std::vector<Eigen::Vector3f>* face_normals,
+                                std::vector<ContourSample>* samples) {
   if (!(options.spacing_px > 0) || !std::isfinite(options.spacing_px)) {
     throw std::invalid_argument("SynthesizeContourFragments: spacing_px must be > 0");
   }
@@ -345,6 +346,7 @@ void SynthesizeContourFragments(const Mesh& mesh, const Camera& camera,
 
   std::vector<Fragment>& fragments = *out;
   fragments.clear();
+  if (samples != nullptr) samples->clear();
   const double xmin = -0.5, xmax = camera.width - 0.5;
   const double ymin = -0.5, ymax = camera.height - 0.5;
   const bool occlusion_test = options.occlusion_test && zrows > 0 && zcols > 0;
@@ -399,6 +401,7 @@ void SynthesizeContourFragments(const Mesh& mesh, const Camera& camera,
       fragment.theta = theta_f;
       fragment.link = t <= 0.5 ? link0 : link1;
       fragments.push_back(fragment);
+      if (samples != nullptr) samples->push_back(ContourSample{e.v0, e.v1, t});
     }
   }
 }

@@ -74,6 +74,7 @@ void Tracker::StartSequence(const std::vector<Camera>& cameras,
   input.cameras = cameras;
   input.backgrounds = backgrounds;
   likelihood_->PrepareSequence(input, *model_);
+  context_->SetCameras(cameras);
   num_cameras_ = static_cast<int>(cameras.size());
   started_ = false;
 }
@@ -122,6 +123,7 @@ FrameEstimate Tracker::Search() {
   prediction_->Update(x);
   out.estimate = std::move(x);
   out.evaluations = context_->evaluations();
+  out.residual_evaluations = context_->residual_evaluations();
   out.layer_costs = context_->layer_costs();
   return out;
 }

@@ -7,6 +7,7 @@
 
 #include "mocap/body_model.h"
 #include "mocap/camera.h"
+#include "mocap/observation.h"
 #include "mocap/types.h"
 
 namespace mocap {
@@ -36,6 +37,10 @@ struct ObservationView {
   cv::Mat foreground;               // CV_8U
   std::vector<Fragment> fragments;  // O^c, `link` = most probable label under the edge prior
   Eigen::VectorXd camera_weights;   // L: P(c|l) of this camera (Eq. 5); empty if not decomposed
+  // The frame's directional distance transform of O^c, when the likelihood builds one (ocm);
+  // width() == 0 otherwise. Shares the likelihood's values (no copy); valid for the frame.
+  // Local refinements read their model->observation residuals from it.
+  DirectionalDistanceTransform distance_transform;
 };
 
 class Likelihood {

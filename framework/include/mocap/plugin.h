@@ -22,7 +22,9 @@
 // host: an incompatible change there means rebuilding the plugins that use it, not a bump.
 // 3: DecomposedLikelihood::BeginPose (a new virtual function); DirectionalDistanceTransform's
 //    layout and its inline Lookup (a plugin built against 2 would read the old layout).
-#define MOCAP_PLUGIN_ABI_VERSION 3
+// 4: ObservationView::distance_transform (so observation.h now crosses the boundary too);
+//    SearchContext's cameras and residual-evaluation counter.
+#define MOCAP_PLUGIN_ABI_VERSION 4
 
 #define MOCAP_EXPORT __attribute__((visibility("default")))
 

@@ -114,13 +114,21 @@ struct ContourScratch {
   cv::Mat zbuffer;                            // CV_32F, (height / s) x (width / s)
   std::vector<Eigen::Vector3f> face_normals;  // when the caller gives none
 };
+// Where a model fragment sits on the mesh: the point (1 - t) v0 + t v1 of a contour edge, so
+// that a local refinement can move it with the pose (visibility and labels kept fixed).
+struct ContourSample {
+  int v0 = 0, v1 = 0;  // vertex indices of the contour edge
+  double t = 0.5;      // in (0, 1)
+};
 // The same fragments, into `*out` (cleared first), with `scratch`'s buffers. `face_normals`
 // (optional) are ComputeFaceNormals of `mesh`: they do not depend on the camera, so a caller
-// that synthesizes one posed mesh in several cameras computes them once.
+// that synthesizes one posed mesh in several cameras computes them once. `samples` (optional)
+// receives, for out[k], where it sits on the mesh.
 void SynthesizeContourFragments(const Mesh& mesh, const Camera& camera,
                                 const ContourOptions& options, ContourScratch* scratch,
                                 std::vector<Fragment>* out,
-                                const std::vector<Eigen::Vector3f>* face_normals = nullptr);
+                                const std::vector<Eigen::Vector3f>* face_normals = nullptr,
+                                std::vector<ContourSample>* samples = nullptr);
 
 // n_f = (v1 - v0) x (v2 - v0) for every triangle (not normalised; its sign gives the facing).
 void ComputeFaceNormals(const Mesh& mesh, std::vector<Eigen::Vector3f>* normals);

@@ -20,6 +20,10 @@ class SearchContext {
   const BodyModel& model() const { return model_; }
   const Likelihood& likelihood() const { return likelihood_; }
   std::mt19937_64& rng() { return rng_; }
+  // The sequence's cameras (Tracker::StartSequence sets them; empty until then), for stages
+  // that project the model themselves (a local refinement on image residuals).
+  const std::vector<Camera>& cameras() const { return cameras_; }
+  void SetCameras(std::vector<Camera> cameras) { cameras_ = std::move(cameras); }
 
   // Scores a batch and counts the evaluations. Profiled as "search/evaluate" (profile.h): the
   // search's own work is the time of "search" minus this.
@@ -32,11 +36,16 @@ class SearchContext {
   }
   // Each layer (or iteration) reports the ensemble mean of the overall cost psi (paper Fig. 6a).
   void RecordLayer(double mean_cost) { layer_costs_.push_back(mean_cost); }
+  // Work a stage does outside Evaluate, e.g. a refinement's own residual and Jacobian
+  // evaluations on the image features: reported per frame beside the likelihood evaluations.
+  void CountResidualEvaluations(std::int64_t n) { residual_evaluations_ += n; }
+  std::int64_t residual_evaluations() const { return residual_evaluations_; }
 
   std::int64_t evaluations() const { return evaluations_; }
   const std::vector<double>& layer_costs() const { return layer_costs_; }
   void ResetFrameStats() {
     evaluations_ = 0;
+    residual_evaluations_ = 0;
     layer_costs_.clear();
   }
 
@@ -45,7 +54,9 @@ class SearchContext {
   const Likelihood& likelihood_;
   std::mt19937_64 rng_;
   std::int64_t evaluations_ = 0;
+  std::int64_t residual_evaluations_ = 0;
   std::vector<double> layer_costs_;
+  std::vector<Camera> cameras_;
 };
 
 // What a search stage may rely on, given to it before it is asked anything.

@@ -28,9 +28,11 @@ namespace mocap {
 
 // What one Track() call did.
 struct FrameEstimate {
-  State predicted;                  // X-bar
-  State estimate;                   // the last stage's result
-  std::int64_t evaluations = 0;     // poses scored, all stages
+  State predicted;               // X-bar
+  State estimate;                // the last stage's result
+  std::int64_t evaluations = 0;  // poses scored, all stages
+  // A refinement's own residual (and Jacobian) evaluations on the image features, all stages.
+  std::int64_t residual_evaluations = 0;
   std::vector<double> layer_costs;  // ensemble mean cost per layer, all stages in order
 };
 

@@ -129,6 +129,7 @@ class OcmLikelihood final : public DecomposedLikelihood {
   void ObserveCamera(int c, ObservationView* view) const override {
     view->foreground = views_[c].foreground;
     view->fragments = views_[c].fragments;
+    view->distance_transform = views_[c].dt;
     const Eigen::MatrixXd& p = edge_prior(c).label_prob;
     for (int i = 0; i < p.rows(); ++i) p.row(i).maxCoeff(&view->fragments[i].link);
   }

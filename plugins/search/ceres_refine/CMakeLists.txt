@@ -1,1 +1,5 @@
-mocap_add_plugin(search ceres_refine ceres_refine.cc LIBS Ceres::ceres)
+mocap_add_plugin(search ceres_refine ceres_refine.cc contour_fit.cc LIBS Ceres::ceres)
+if(MOCAP_BUILD_TESTS)
+  mocap_add_test(ceres_refine_tests SOURCES contour_fit.cc contour_fit_test.cc LIBS Ceres::ceres)
+  target_include_directories(ceres_refine_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+endif()

@@ -1,12 +1,25 @@
-// Search plugin "ceres_refine": local refinement of an estimate by Ceres' line-search minimizer
-// on the likelihood's overall cost psi (Eq. 3), as the local optimisation stage that Gall et al.
-// run after their global search. Meant as a second stage after an annealing search:
+// Search plugin "ceres_refine": local refinement of an estimate with Ceres, as the local
+// optimisation stage that Gall et al. run after their global search. Meant as a stage after an
+// annealing search:
 //   "search": [{"type": "hd_isa", ...}, {"type": "ceres_refine"}]
-// The cost is not smooth at the pixel scale (distance-transform lookups, contour sampling), so
-// the gradient comes from central differences with steps of a few mm / hundredths of a radian,
-// all 2D+1 poses of one gradient scored in one batch (in parallel, like every evaluation).
+// Two methods:
+//   "contours" (contour_fit.h): Levenberg-Marquardt on image residuals, the model's contour
+//     points against the frame's directional distance transforms (bicubic interpolation) plus
+//     the observed fragments against their model correspondences, with analytic derivatives
+//     through the interpolant and the chain rule to the state. Needs a likelihood that exposes
+//     its distance transforms (ObservationView::distance_transform, e.g. ocm).
+//   "psi": L-BFGS on the likelihood's overall cost psi (Eq. 3) with central-difference
+//     gradients. psi is piecewise constant at the pixel scale, so the steps are a few mm /
+//     hundredths of a radian; kept as the baseline the contour method is measured against.
+// "auto" (the default) takes "contours" when every camera's observation has a transform.
+// Either way the result is kept only when psi says it is no worse than the start.
 #include <ceres/ceres.h>
 
+#include <algorithm>
+#include <stdexcept>
+#include <string>
+
+#include "contour_fit.h"
 #include "mocap/plugin.h"
 #include "mocap/search.h"
 
@@ -14,17 +27,29 @@ namespace mocap {
 namespace {
 
 struct RefineOptions {
-  int iterations = 10;   // line-search iterations (each costs about 2D+1 evaluations + line search)
-  double step_mm = 4.0;  // central-difference step for translations
+  std::string method = "auto";  // "auto", "contours", "psi"
+  // psi: line-search iterations (each costs about 2D+1 evaluations + line search);
+  // contours: Levenberg-Marquardt iterations per round.
+  int iterations = 10;
+  double step_mm = 4.0;    // psi: central-difference step for translations
   double step_rad = 0.02;  // and for angles
+  ContourFitOptions contour;
 };
 
 RefineOptions ReadOptions(const ConfigNode& node) {
   ConfigReader r(node);
   RefineOptions o;
+  o.method = r.Choice("method", o.method, {"auto", "contours", "psi"});
   o.iterations = r.Int("iterations", o.iterations, 1, 1000);
   o.step_mm = r.Double("step_mm", o.step_mm, 1e-3, 100);
   o.step_rad = r.Double("step_rad", o.step_rad, 1e-5, 1);
+  ContourFitOptions& c = o.contour;
+  c.iterations = o.iterations;
+  c.rounds = r.Int("rounds", c.rounds, 1, 100);
+  c.sigma_px = r.Double("sigma_px", c.sigma_px, 0.1, 1000);
+  c.coverage_weight = r.Double("coverage_weight", c.coverage_weight, 0, 1e6);
+  c.prior_weight = r.Double("prior_weight", c.prior_weight, 0, 1e6);
+  c.contour.spacing_px = r.Double("model_spacing_px", c.contour.spacing_px, 0.25, 50);
   r.Finish();
   return o;
 }
@@ -89,12 +114,54 @@ class CeresRefine final : public SearchStage {
   // The budget, an upper bound: three gradient batches (2D+1 poses each) per iteration (the
   // Wolfe line search evaluates gradients at its trial steps), plus the final comparison of
   // start and result. PsiFunction refuses evaluations beyond it, which ends the solve.
-  std::int64_t SamplesPerFrame() const override { return Budget() + 2; }
+  // With "contours", only the final comparison: its own work is counted as residual
+  // evaluations (SearchContext::CountResidualEvaluations).
+  std::int64_t SamplesPerFrame() const override {
+    return o_.method == "contours" ? 2 : Budget() + 2;
+  }
   std::int64_t Budget() const {
     return static_cast<std::int64_t>(o_.iterations) * 3 * (2 * dofs_ + 1);
   }
 
   State Run(const State& start, SearchContext& ctx) override {
+    State refined = start;
+    std::vector<ObservationView> observations;
+    if (o_.method != "psi") {
+      for (int c = 0; c < static_cast<int>(ctx.cameras().size()); ++c) {
+        observations.push_back(ctx.likelihood().Observation(c));
+      }
+    }
+    const bool have_transforms =
+        !observations.empty() &&
+        std::all_of(observations.begin(), observations.end(),
+                    [](const ObservationView& v) { return v.distance_transform.width() > 0; });
+    if (o_.method == "contours" && !have_transforms) {
+      throw std::runtime_error(
+          "ceres_refine: method \"contours\" needs the cameras and a likelihood that exposes its "
+          "distance transforms (e.g. ocm)");
+    }
+    if (have_transforms) {
+      std::vector<ContourFitView> views;
+      for (size_t c = 0; c < observations.size(); ++c) {
+        views.push_back(
+            {&ctx.cameras()[c], &observations[c].distance_transform, &observations[c].fragments});
+      }
+      ContourFit fit(ctx.model(), std::move(views), o_.contour);
+      const ContourFitResult r = fit.Run(start);
+      ctx.CountResidualEvaluations(r.residual_evaluations);
+      refined = r.x;
+    } else {
+      refined = RunPsi(start, ctx);
+    }
+    // Keep the start when refinement did not help (psi is what the search is judged by).
+    CostBatch check;
+    ctx.Evaluate({start, refined}, &check);
+    ctx.RecordLayer(check.total[1]);
+    return check.total[1] <= check.total[0] ? refined : start;
+  }
+
+ private:
+  State RunPsi(const State& start, SearchContext& ctx) const {
     const int d = static_cast<int>(start.size());
     Eigen::VectorXd scale(d);
     for (int i = 0; i < d; ++i) {
@@ -110,15 +177,9 @@ class CeresRefine final : public SearchStage {
     std::vector<double> u(d, 0.0);
     ceres::GradientProblemSolver::Summary summary;
     ceres::Solve(options, problem, u.data(), &summary);
-    const State refined = fn->ToState(u.data());
-    // Keep the start when refinement did not help (a noisy cost can fool the line search).
-    CostBatch check;
-    ctx.Evaluate({start, refined}, &check);
-    ctx.RecordLayer(check.total[1]);
-    return check.total[1] <= check.total[0] ? refined : start;
+    return fn->ToState(u.data());
   }
 
- private:
   RefineOptions o_;
   int dofs_ = 0;  // the model's state size (Configure)
 };
@@ -128,6 +189,14 @@ class CeresRefine final : public SearchStage {
 
 MOCAP_DEFINE_PLUGIN(
     "search", SearchStage, mocap::CeresRefine, "ceres_refine",
-    "Local refinement of the estimate with Ceres (L-BFGS line search, finite differences)",
-    "iterations (10): line-search iterations\n"
-    "step_mm (4), step_rad (0.02): central-difference steps")
+    "Local refinement of the estimate with Ceres: image residuals (Levenberg-Marquardt, "
+    "bicubic distance transforms) or psi (L-BFGS, finite differences)",
+    "method (auto): contours, psi, or auto = contours when the likelihood exposes its transforms\n"
+    "iterations (10): Levenberg-Marquardt iterations per round with contours, line-search\n"
+    "  iterations with psi\n"
+    "rounds (3): contours: visibility and correspondences recomputed between rounds\n"
+    "sigma_px (10): contours: Geman-McClure scale of both residuals\n"
+    "coverage_weight (1): contours: weight of the observation->model term\n"
+    "prior_weight (1e-4): contours: pull to the start per 100 mm / 1 rad\n"
+    "model_spacing_px (2): contours: model fragment spacing\n"
+    "step_mm (4), step_rad (0.02): psi: central-difference steps")
