@@ -5,6 +5,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -111,6 +112,11 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
                    {"evaluations", result.evaluations},
                    {"layer_costs", result.layer_costs},
                    {"pose", StateToJson(x)}};
+    // Per joint, named, for the report's per-joint means (null where a true endpoint is absent).
+    const std::array<double, kNumJoints> joint_errors = JointErrors(est, seq.endpoints()[f]);
+    Json joints = Json::object();
+    for (int j = 0; j < kNumJoints; ++j) joints[JointName(j)] = joint_errors[j];
+    record["joint_error_mm"] = std::move(joints);
     if (seq.states()[f].size() == x.size()) {
       CostBatch diag;
       tracker.likelihood().Evaluate({x, seq.states()[f]}, &diag);

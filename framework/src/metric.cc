@@ -30,21 +30,38 @@ double MeanPair(double a, double b) {
 
 }  // namespace
 
-double AbsoluteError(const Endpoints& est, const Endpoints& gt) {
+const char* JointName(int joint) {
+  static const char* const kNames[kNumJoints] = {
+      "thorax",      "pelvis",     "left_shoulder", "right_shoulder", "left_elbow",
+      "right_elbow", "left_wrist", "right_wrist",   "left_hip",       "right_hip",
+      "left_knee",   "right_knee", "left_ankle",    "right_ankle",    "head"};
+  return joint >= 0 && joint < kNumJoints ? kNames[joint] : "?";
+}
+
+std::array<double, kNumJoints> JointErrors(const Endpoints& est, const Endpoints& gt) {
   auto e = [&](int i) { return Err(est, gt, i); };
-  return MeanOfFinite({
-      MeanPair(e(kTorsoProximal), e(kHeadProximal)),               // thorax
-      e(kTorsoDistal),                                             // pelvis
-      e(kLeftUpperArmProximal), e(kRightUpperArmProximal),         // shoulders
-      MeanPair(e(kLeftUpperArmDistal), e(kLeftLowerArmProximal)),  // elbows
-      MeanPair(e(kRightUpperArmDistal), e(kRightLowerArmProximal)), e(kLeftLowerArmDistal),
-      e(kRightLowerArmDistal),                                     // wrists
-      e(kLeftUpperLegProximal), e(kRightUpperLegProximal),         // hips
-      MeanPair(e(kLeftUpperLegDistal), e(kLeftLowerLegProximal)),  // knees
-      MeanPair(e(kRightUpperLegDistal), e(kRightLowerLegProximal)), e(kLeftLowerLegDistal),
-      e(kRightLowerLegDistal),  // ankles
-      e(kHeadDistal),           // head
-  });
+  return {
+      MeanPair(e(kTorsoProximal), e(kHeadProximal)),                 // thorax
+      e(kTorsoDistal),                                               // pelvis
+      e(kLeftUpperArmProximal),                                      // left shoulder
+      e(kRightUpperArmProximal),                                     // right shoulder
+      MeanPair(e(kLeftUpperArmDistal), e(kLeftLowerArmProximal)),    // left elbow
+      MeanPair(e(kRightUpperArmDistal), e(kRightLowerArmProximal)),  // right elbow
+      e(kLeftLowerArmDistal),                                        // left wrist
+      e(kRightLowerArmDistal),                                       // right wrist
+      e(kLeftUpperLegProximal),                                      // left hip
+      e(kRightUpperLegProximal),                                     // right hip
+      MeanPair(e(kLeftUpperLegDistal), e(kLeftLowerLegProximal)),    // left knee
+      MeanPair(e(kRightUpperLegDistal), e(kRightLowerLegProximal)),  // right knee
+      e(kLeftLowerLegDistal),                                        // left ankle
+      e(kRightLowerLegDistal),                                       // right ankle
+      e(kHeadDistal),                                                // head
+  };
+}
+
+double AbsoluteError(const Endpoints& est, const Endpoints& gt) {
+  const std::array<double, kNumJoints> j = JointErrors(est, gt);
+  return MeanOfFinite(std::vector<double>(j.begin(), j.end()));
 }
 
 double RelativeError(const Endpoints& est, const Endpoints& gt) {

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <string>
+
 namespace mocap {
 namespace {
 
@@ -46,6 +49,34 @@ TEST(HumanEvaMetric, SkipsAbsentEndpoints) {
   est(0, kHeadDistal) = std::nan("");
   est(2, kLeftLowerArmDistal) += 140;  // 1 of the 14 remaining joints
   EXPECT_NEAR(AbsoluteError(est, truth), 10.0, 1e-9);
+}
+
+// Each joint takes the error of its own endpoints: moving one endpoint moves only its joint
+// (by the whole error, or by half where the joint is the mean of two endpoints), and the
+// absolute error is the mean over the joints.
+TEST(HumanEvaMetric, JointErrorsNameAndLocateTheOffJoint) {
+  const Endpoints truth = RandomEndpoints(4);
+  Endpoints est = truth;
+  est(1, kRightLowerArmDistal) += 90;   // right wrist
+  est(0, kLeftLowerLegProximal) += 40;  // half of the left knee
+  est(2, kHeadDistal) = std::nan("");   // head absent
+  const std::array<double, kNumJoints> j = JointErrors(est, truth);
+  for (int k = 0; k < kNumJoints; ++k) {
+    const std::string name = JointName(k);
+    SCOPED_TRACE(name);
+    if (name == "right_wrist") {
+      EXPECT_NEAR(j[k], 90.0, 1e-9);
+    } else if (name == "left_knee") {
+      EXPECT_NEAR(j[k], 20.0, 1e-9);
+    } else if (name == "head") {
+      EXPECT_TRUE(std::isnan(j[k]));
+    } else {
+      EXPECT_NEAR(j[k], 0.0, 1e-9);
+    }
+  }
+  EXPECT_NEAR(AbsoluteError(est, truth), 110.0 / 14, 1e-9);
+  EXPECT_STREQ(JointName(0), "thorax");
+  EXPECT_STREQ(JointName(kNumJoints - 1), "head");
 }
 
 TEST(ErrorStats, MeanStdMax) {

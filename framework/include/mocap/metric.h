@@ -1,6 +1,7 @@
 // The HumanEva error metric (docs/method.md §6; Sigal et al. IJCV 2010, error.m / error_rel.m).
 #pragma once
 
+#include <array>
 #include <vector>
 
 #include "mocap/body_model.h"
@@ -13,6 +14,14 @@ namespace mocap {
 // e lowerArmDist; hip = e upperLegProx; knee = mean(e upperLegDist, e lowerLegProx); ankle =
 // e lowerLegDist; head = e headDist. NaN endpoints (absent) are skipped.
 double AbsoluteError(const Endpoints& estimate, const Endpoints& truth);
+
+// The 15 virtual joints of AbsoluteError, in its order, and their names ("thorax", "pelvis",
+// "left_shoulder", ..., "head"), as results files and `mocap report` spell them.
+constexpr int kNumJoints = 15;
+const char* JointName(int joint);
+// Each joint's error (mm) as AbsoluteError defines it; NaN where its endpoints are absent.
+// AbsoluteError is the mean of the finite ones.
+std::array<double, kNumJoints> JointErrors(const Endpoints& estimate, const Endpoints& truth);
 
 // error_rel.m: both poses translated so that their own torsoDistal (pelvis) is at the origin,
 // then the same average without the pelvis (14 joints). Quirk kept from the reference: the
