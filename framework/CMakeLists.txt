@@ -43,6 +43,7 @@ set(MOCAP_TOOLS_SOURCES
   src/ik.cc
   src/manifest.cc
   src/overlay.cc
+  src/plot.cc
   src/prediction.cc
   src/provenance.cc
   src/results_folder.cc
@@ -140,6 +141,7 @@ if(MOCAP_BUILD_TESTS)
     src/metric_test.cc
     src/observation_test.cc
     src/particles_test.cc
+    src/plot_test.cc
     src/profile_test.cc
     src/render_test.cc
     src/sequence_test.cc
