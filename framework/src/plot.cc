@@ -72,7 +72,8 @@ void VerticalText(cv::Mat& img, const std::string& s, int x_centre, int y_centre
 }
 
 // Title, axis labels, the y ticks with grid lines, and the axes' frame.
-void Frame(cv::Mat& img, const PlotArea& p, double y_step, const ChartOptions& o) {
+void Frame(cv::Mat& img, const PlotArea& p, const ChartOptions& o) {
+  const double y_step = p.y_step;
   const cv::Rect& a = p.area;
   Text(img, o.title, {img.cols / 2, 28}, kTitleScale, 0);
   Text(img, o.x_label, {a.x + a.width / 2, img.rows - 12}, kLabelScale, 0);
@@ -154,11 +155,10 @@ PlotArea LineChartArea(const std::vector<LineSeries>& series, const LineChartOpt
   y_hi += 0.04 * (y_hi - y_lo);  // headroom: the highest point is not drawn on the frame
   PlotArea p;
   p.area = AreaFor(options, 56);
-  double step = 0;
   p.x_min = x_lo, p.x_max = x_hi;
-  NiceRange(&p.x_min, &p.x_max, &step);
+  NiceRange(&p.x_min, &p.x_max, &p.x_step);
   p.y_min = y_lo, p.y_max = y_hi;
-  NiceRange(&p.y_min, &p.y_max, &step);
+  NiceRange(&p.y_min, &p.y_max, &p.y_step);
   return p;
 }
 
@@ -166,8 +166,8 @@ cv::Mat LineChart(const std::vector<LineSeries>& series, const LineChartOptions&
   cv::Mat img(options.height, options.width, CV_8UC3, kWhite);
   const PlotArea p = LineChartArea(series, options);
   const cv::Rect& a = p.area;
-  Frame(img, p, NiceStep(p.y_max - p.y_min, 6), options);
-  const double x_step = NiceStep(p.x_max - p.x_min, 8);
+  Frame(img, p, options);
+  const double x_step = p.x_step;
   for (int k = 0;; ++k) {
     const double x = p.x_min + k * x_step;
     if (x > p.x_max + x_step * 1e-6) break;
@@ -211,7 +211,8 @@ cv::Mat LineChart(const std::vector<LineSeries>& series, const LineChartOptions&
     for (int x = a.x; x < a.x + a.width; x += 14) {
       cv::line(img, {x, row}, {std::min(x + 8, a.x + a.width), row}, kBlack, 1);
     }
-    Text(img, r.label, {a.x + a.width - 6, row - 6}, kTickScale, 1);
+    // At the left end: the legend is at the top right, and tracks start from the true pose.
+    Text(img, r.label, {a.x + 6, row - 6}, kTickScale, -1);
   }
   Legend(img, p, labels, colours, false);
   return img;
@@ -235,9 +236,9 @@ PlotArea BarChartArea(const std::vector<std::string>& categories,
   p.x_min = 0;
   p.x_max = std::max<double>(1, categories.size());
   p.y_min = 0;
-  p.y_max = hi;
-  double step = 0;
-  NiceRange(&p.y_min, &p.y_max, &step);
+  p.y_max = hi * 1.04;  // headroom above the highest bar
+  p.x_step = 1;
+  NiceRange(&p.y_min, &p.y_max, &p.y_step);
   return p;
 }
 
@@ -255,7 +256,7 @@ cv::Mat GroupedBarChart(const std::vector<std::string>& categories,
   cv::Mat img(options.height, options.width, CV_8UC3, kWhite);
   const PlotArea p = BarChartArea(categories, values, options);
   const cv::Rect& a = p.area;
-  Frame(img, p, NiceStep(p.y_max - p.y_min, 6), options);
+  Frame(img, p, options);
   const int nc = static_cast<int>(categories.size()), ns = static_cast<int>(values.size());
   const int base = a.y + a.height;
   std::vector<cv::Scalar> colours;

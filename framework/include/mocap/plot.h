@@ -15,6 +15,7 @@ namespace mocap {
 struct PlotArea {
   cv::Rect area;
   double x_min = 0, x_max = 1, y_min = 0, y_max = 1;
+  double x_step = 1, y_step = 1;  // between ticks; the ranges are whole multiples of them
   cv::Point2d ToPixel(double x, double y) const;
 };
 
@@ -31,7 +32,7 @@ struct LineSeries {
   std::vector<double> x, y;
 };
 
-// A horizontal reference line (e.g. a threshold), dashed, labelled at its right end.
+// A horizontal reference line (e.g. a threshold), dashed, labelled at its left end.
 struct ReferenceLine {
   double y = 0;
   std::string label;
