@@ -34,5 +34,6 @@ mocap_add_test(integration_tests SOURCES
   end_to_end_test.cc
   hostile_input_test.cc
   nothing_lost_test.cc
+  report_test.cc
   LIBS ${CMAKE_DL_LIBS})
 add_dependencies(integration_tests mocap_plugins ${MOCAP_FIXTURES} mocap)

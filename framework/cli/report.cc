@@ -1,15 +1,21 @@
 // `mocap report OUT`: the paper-style table of an experiment (Fig. 5/6, Table 1 shape).
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <map>
 #include <sstream>
 
 #include "commands.h"
+#include "mocap/config.h"
 #include "mocap/io.h"
+#include "mocap/manifest.h"
 #include "mocap/metric.h"
+#include "mocap/plot.h"
+#include "mocap/sequence.h"
 
 namespace po = boost::program_options;
 
@@ -75,12 +81,194 @@ struct RunRecord {
   }
 };
 
+// ---- Diagnosis (issue 12): why a run's error is what it is, from its frames.jsonl ------------
+
+// A frame whose estimate costs no more than the true pose and is further off than this has a
+// likelihood that prefers a wrong pose (mm).
+constexpr double kLikelihoodFailureMm = 50;
+// A frame further off than this has lost track; a lost-track event is a maximal run of such
+// consecutive frames (mm).
+constexpr double kLostTrackMm = 150;
+
+// What one run's frames.jsonl says. Shares are of the frames with both costs (a sequence whose
+// states do not fit the model records none); a frame without an error (null) ends a lost run.
+struct RunDiagnosis {
+  std::string name;
+  bool has_frames = false;  // frames.jsonl found and read
+  std::vector<double> frame, error_mm;
+  int costed = 0;             // frames with cost_estimate and cost_truth
+  int search_failed = 0;      // cost_truth < cost_estimate
+  int likelihood_failed = 0;  // cost_estimate <= cost_truth and error_mm > kLikelihoodFailureMm
+  int lost_events = 0, longest_lost = 0;  // in frames
+  bool has_joints = false;                // some frame records joint_error_mm
+  std::array<double, kNumJoints> joint_sum{};
+  std::array<int, kNumJoints> joint_count{};
+};
+
+// Reads OUT/<run>/frames.jsonl (the first line, the provenance record, is skipped). Results
+// written before the per-joint errors existed have none (has_joints false). A value of the
+// wrong type is an error naming the file, the line and the key, as RunRecord names its values.
+RunDiagnosis ReadRunDiagnosis(const std::string& path, const std::string& name) {
+  RunDiagnosis d;
+  d.name = name;
+  std::ifstream in(path);
+  if (!in) return d;
+  d.has_frames = true;
+  int line_no = 0, lost_run = 0;
+  for (std::string line; std::getline(in, line);) {
+    ++line_no;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    const std::string where = path + ": line " + std::to_string(line_no);
+    const Json f = ParseJson(line, where);
+    auto fail = [&](const std::string& key, const std::string& what) {
+      throw std::runtime_error(where + ": " + key + ": " + what);
+    };
+    if (!f.is_object()) fail("", "must be an object, got " + f.dump().substr(0, 40));
+    if (line_no == 1 && !f.contains("frame")) continue;  // provenance
+    // A number, or NaN for null (a value the run could not compute) or, when `optional`, absent.
+    auto number = [&](const Json& at, const std::string& key, bool optional,
+                      const std::string& parent = "") {
+      if (!at.contains(key)) {
+        if (optional) return std::nan("");
+        fail(parent + "/" + key, "missing");
+      }
+      const Json& v = at[key];
+      if (v.is_null()) return std::nan("");
+      if (!v.is_number()) {
+        fail(parent + "/" + key, "must be a number, got " + v.dump().substr(0, 40));
+      }
+      return v.get<double>();
+    };
+    const double frame = number(f, "frame", false);
+    const double err = number(f, "error_mm", false);
+    const double ce = number(f, "cost_estimate", true), ct = number(f, "cost_truth", true);
+    d.frame.push_back(frame);
+    d.error_mm.push_back(err);
+    if (std::isfinite(ce) && std::isfinite(ct)) {
+      ++d.costed;
+      if (ct < ce) {
+        ++d.search_failed;
+      } else if (err > kLikelihoodFailureMm) {
+        ++d.likelihood_failed;
+      }
+    }
+    if (err > kLostTrackMm) {
+      if (lost_run++ == 0) ++d.lost_events;
+      d.longest_lost = std::max(d.longest_lost, lost_run);
+    } else {
+      lost_run = 0;
+    }
+    if (f.contains("joint_error_mm")) {
+      const Json& joints = f["joint_error_mm"];
+      if (!joints.is_object()) {
+        fail("/joint_error_mm", "must be an object, got " + joints.dump().substr(0, 40));
+      }
+      d.has_joints = true;
+      for (int j = 0; j < kNumJoints; ++j) {
+        const double e = number(joints, JointName(j), true, "/joint_error_mm");
+        if (std::isfinite(e)) {
+          d.joint_sum[j] += e;
+          ++d.joint_count[j];
+        }
+      }
+    }
+  }
+  return d;
+}
+
+// The runs of one (sequence, configuration), pooled: every frame of every run counts once.
+struct DiagnosisGroup {
+  std::vector<const RunDiagnosis*> runs;
+  int runs_with_frames = 0, frames = 0, costed = 0, search_failed = 0, likelihood_failed = 0;
+  int lost_events = 0, longest_lost = 0;
+  bool has_joints = false;
+  std::array<double, kNumJoints> joint_sum{};
+  std::array<int, kNumJoints> joint_count{};
+
+  void Add(const RunDiagnosis& d) {
+    runs.push_back(&d);
+    if (!d.has_frames) return;
+    ++runs_with_frames;
+    frames += static_cast<int>(d.error_mm.size());
+    costed += d.costed;
+    search_failed += d.search_failed;
+    likelihood_failed += d.likelihood_failed;
+    lost_events += d.lost_events;
+    longest_lost = std::max(longest_lost, d.longest_lost);
+    has_joints = has_joints || d.has_joints;
+    for (int j = 0; j < kNumJoints; ++j) {
+      joint_sum[j] += d.joint_sum[j];
+      joint_count[j] += d.joint_count[j];
+    }
+  }
+  double JointMean(int j) const {
+    return joint_count[j] > 0 ? joint_sum[j] / joint_count[j] : std::nan("");
+  }
+};
+
+double Share(int part, int whole) { return whole > 0 ? static_cast<double>(part) / whole : NAN; }
+
+// "12.5%" or "-".
+std::string Percent(double share) {
+  if (!std::isfinite(share)) return "-";
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.1f%%", 100 * share);
+  return buf;
+}
+
+Json NumberOrNull(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
+
+Json GroupJson(const std::string& seq, const std::string& config, const DiagnosisGroup& g) {
+  Json j = {{"sequence", seq},
+            {"config", config},
+            {"runs", g.runs.size()},
+            {"runs_with_frames", g.runs_with_frames},
+            {"frames", g.frames},
+            {"frames_with_costs", g.costed},
+            {"search_failed_frames", g.search_failed},
+            {"search_failed_share", NumberOrNull(Share(g.search_failed, g.costed))},
+            {"likelihood_failed_frames", g.likelihood_failed},
+            {"likelihood_failed_share", NumberOrNull(Share(g.likelihood_failed, g.costed))},
+            {"lost_track_events", g.lost_events},
+            {"longest_lost_track_frames", g.longest_lost}};
+  if (g.has_joints) {
+    Json joints = Json::object();
+    for (int k = 0; k < kNumJoints; ++k) joints[JointName(k)] = NumberOrNull(g.JointMean(k));
+    j["joint_error_mm"] = joints;
+  } else {
+    j["joint_error_mm"] = nullptr;
+  }
+  Json runs = Json::array();
+  for (const RunDiagnosis* d : g.runs) {
+    Json r = {{"name", d->name}, {"has_frames", d->has_frames}};
+    if (d->has_frames) {
+      r["frames"] = d->error_mm.size();
+      r["frames_with_costs"] = d->costed;
+      r["search_failed_frames"] = d->search_failed;
+      r["likelihood_failed_frames"] = d->likelihood_failed;
+      r["lost_track_events"] = d->lost_events;
+      r["longest_lost_track_frames"] = d->longest_lost;
+    }
+    runs.push_back(r);
+  }
+  j["run_list"] = runs;
+  return j;
+}
+
+// Short column heads of the per-joint table, in JointName order.
+const char* const kJointShort[kNumJoints] = {"thor", "pelv", "lsho", "rsho", "lelb",
+                                             "relb", "lwri", "rwri", "lhip", "rhip",
+                                             "lkne", "rkne", "lank", "rank", "head"};
+
 }  // namespace
 
 int Report(const std::vector<std::string>& args) {
   std::string out;
+  bool no_plots = false;
   po::options_description desc("options");
-  desc.add_options()("out", po::value(&out)->required(), "an experiment's output folder");
+  desc.add_options()("out", po::value(&out)->required(), "an experiment's output folder")(
+      "no-plots", po::bool_switch(&no_plots),
+      "no pictures in OUT/report/ (the tables and report.json only)");
   po::positional_options_description pos;
   pos.add("out", 1);
   po::variables_map vm;
@@ -90,7 +278,17 @@ int Report(const std::vector<std::string>& args) {
           "of the time-averaged error, the overall mean per configuration, and the mean "
           "negative log likelihood (overall cost) per annealing layer; then the paper's Table 1 "
           "shape (sequences x configurations, absolute and relative error, mean ± std over "
-          "frames). Writes the grouped table to OUT/report.csv."))
+          "frames). Writes the grouped table to OUT/report.csv.\n\nThen the diagnosis, from "
+          "each run's frames.jsonl, per sequence and configuration: the share of frames where "
+          "the search failed (the true pose costs less than the estimate) and where the "
+          "likelihood failed (the estimate costs no more than the true pose and is more than 50 "
+          "mm off), lost-track events (runs of consecutive frames above 150 mm: their number "
+          "over all runs and the longest, in frames), and the mean error per joint (the 15 "
+          "joints of the metric; '-' for results recorded without them). Writes these to "
+          "OUT/report.json, and the pictures OUT/report/error_over_frames_<sequence>_<config>.png "
+          "(the error of each run per frame, with the 150 mm line) and "
+          "OUT/report/per_joint_<sequence>.png (per-joint mean error, a bar per "
+          "configuration)."))
     return 0;
   const std::string path = out + "/summary.json";
   std::string experiment;
@@ -136,7 +334,11 @@ int Report(const std::vector<std::string>& args) {
   std::map<std::string, std::map<std::string, Group>> table;  // sequence -> config -> group
   std::map<std::string, Group> overall;
   std::vector<std::string> config_order;
-  for (const RunRecord& r : runs) {
+  std::vector<RunDiagnosis> diagnoses(runs.size());                        // parallel to runs
+  std::map<std::string, std::map<std::string, DiagnosisGroup>> diagnosis;  // as `table`
+  std::map<std::string, DiagnosisGroup> diagnosis_overall;
+  for (size_t i = 0; i < runs.size(); ++i) {
+    const RunRecord& r = runs[i];
     const std::string seq = SequenceName(r.String("/sequence"));
     // Grid labels without the sequence.
     std::string config = r.Has("config") ? r.String("/config") : std::string();
@@ -156,6 +358,14 @@ int Report(const std::vector<std::string>& args) {
       g->samples = static_cast<long>(samples);
       g->layers.push_back(layers);
     }
+    // A run's frames.jsonl is beside its run.json (OUT/<name>/ when listed in summary.json).
+    const std::string name = r.Has("name") ? r.String("/name") : std::string();
+    const std::string run_dir = r.pointer.empty()
+                                    ? std::filesystem::path(r.file).parent_path().string()
+                                    : (name.empty() ? std::string() : out + "/" + name);
+    if (!run_dir.empty()) diagnoses[i] = ReadRunDiagnosis(run_dir + "/frames.jsonl", name);
+    diagnosis[seq][config].Add(diagnoses[i]);
+    diagnosis_overall[config].Add(diagnoses[i]);
   }
   std::cout << "experiment " << experiment << ": " << runs.size() << " runs\n\n";
   std::cout << "Error per sequence: mean ± std over runs of each run's time-averaged error (mm);\n"
@@ -227,6 +437,62 @@ int Report(const std::vector<std::string>& args) {
   for (const auto& [seq, configs] : table) cells(seq, configs);
   cells("OVERALL", overall);
 
+  // The diagnosis: what failed, where and which joints.
+  std::cout << "\nDiagnosis, from the runs' frames.jsonl: 'search' = the true pose costs less than "
+               "the estimate,\n'likelihood' = the estimate costs no more and is > "
+            << std::setprecision(0) << kLikelihoodFailureMm
+            << " mm off (shares of the frames with both costs);\n'lost' = lost-track events "
+               "(runs of consecutive frames > "
+            << kLostTrackMm << " mm) over all runs, 'longest' in frames.\n\n";
+  std::cout << std::left << std::setw(22) << "sequence" << std::setw(22) << "config" << std::right
+            << std::setw(5) << "runs" << std::setw(8) << "frames" << std::setw(9) << "search"
+            << std::setw(12) << "likelihood" << std::setw(6) << "lost" << std::setw(9) << "longest"
+            << "\n";
+  auto diag_row = [&](const std::string& seq, const std::string& config, const DiagnosisGroup& g) {
+    std::cout << std::left << std::setw(22) << seq << std::setw(22) << config << std::right
+              << std::setw(5) << g.runs.size();
+    if (g.runs_with_frames == 0) {
+      std::cout << std::setw(8) << "-" << std::setw(9) << "-" << std::setw(12) << "-"
+                << std::setw(6) << "-" << std::setw(9) << "-"
+                << "\n";
+      return;
+    }
+    std::cout << std::setw(8) << g.frames << std::setw(9)
+              << Percent(Share(g.search_failed, g.costed)) << std::setw(12)
+              << Percent(Share(g.likelihood_failed, g.costed)) << std::setw(6) << g.lost_events
+              << std::setw(9) << g.longest_lost << "\n";
+  };
+  for (const auto& [seq, configs] : diagnosis) {
+    for (const auto& c : config_order) {
+      if (configs.count(c)) diag_row(seq, c, configs.at(c));
+    }
+  }
+  for (const auto& c : config_order) diag_row("OVERALL", c, diagnosis_overall.at(c));
+
+  std::cout << "\nMean error per joint (mm), over the frames of all runs ('-': not recorded):\n"
+            << std::left << std::setw(22) << "sequence" << std::setw(22) << "config" << std::right;
+  for (const char* j : kJointShort) std::cout << std::setw(6) << j;
+  std::cout << "\n";
+  auto joint_row = [&](const std::string& seq, const std::string& config, const DiagnosisGroup& g) {
+    std::cout << std::left << std::setw(22) << seq << std::setw(22) << config << std::right
+              << std::fixed << std::setprecision(1);
+    for (int j = 0; j < kNumJoints; ++j) {
+      const double m = g.JointMean(j);
+      if (std::isfinite(m)) {
+        std::cout << std::setw(6) << m;
+      } else {
+        std::cout << std::setw(6) << "-";
+      }
+    }
+    std::cout << "\n";
+  };
+  for (const auto& [seq, configs] : diagnosis) {
+    for (const auto& c : config_order) {
+      if (configs.count(c)) joint_row(seq, c, configs.at(c));
+    }
+  }
+  for (const auto& c : config_order) joint_row("OVERALL", c, diagnosis_overall.at(c));
+
   // The same numbers for spreadsheets and plotting scripts.
   std::ostringstream csv;
   csv << "sequence,config,runs,samples_per_frame,abs_mean_mm,abs_std_over_runs_mm,"
@@ -247,6 +513,73 @@ int Report(const std::vector<std::string>& args) {
   for (const auto& c : config_order) csv_row("OVERALL", c, overall.at(c));
   WriteFileAtomic(out + "/report.csv", csv.str());
   std::cout << "\nwrote " << out << "/report.csv\n";
+
+  Json report = {{"experiment", experiment},      {"likelihood_failure_mm", kLikelihoodFailureMm},
+                 {"lost_track_mm", kLostTrackMm}, {"joints", Json::array()},
+                 {"groups", Json::array()},       {"overall", Json::array()}};
+  for (int j = 0; j < kNumJoints; ++j) report["joints"].push_back(JointName(j));
+  for (const auto& [seq, configs] : diagnosis) {
+    for (const auto& c : config_order) {
+      if (configs.count(c)) report["groups"].push_back(GroupJson(seq, c, configs.at(c)));
+    }
+  }
+  for (const auto& c : config_order) {
+    report["overall"].push_back(GroupJson("OVERALL", c, diagnosis_overall.at(c)));
+  }
+  WriteFileAtomic(out + "/report.json", report.dump(2) + "\n");
+  std::cout << "wrote " << out << "/report.json\n";
+  if (no_plots) return 0;
+
+  // The pictures: error over frames per (sequence, configuration), the runs overlaid; the
+  // per-joint means per sequence, a bar per configuration.
+  const std::string pictures = out + "/report";
+  std::filesystem::create_directories(pictures);
+  int written = 0;
+  for (const auto& [seq, configs] : diagnosis) {
+    std::vector<std::string> joint_configs;
+    std::vector<std::vector<double>> joint_means;
+    for (const auto& c : config_order) {
+      if (!configs.count(c)) continue;
+      const DiagnosisGroup& g = configs.at(c);
+      std::vector<LineSeries> lines;
+      for (const RunDiagnosis* d : g.runs) {
+        if (d->has_frames && !d->error_mm.empty())
+          lines.push_back({d->name, d->frame, d->error_mm});
+      }
+      if (!lines.empty()) {
+        LineChartOptions o;
+        o.title = seq + ", " + c + ": absolute error per frame";
+        o.x_label = "frame";
+        o.y_label = "error (mm)";
+        o.reference_lines = {{kLostTrackMm, "lost track (150 mm)"}};
+        if (lines.size() > 10) {  // a legend of more than ten runs hides the data
+          for (LineSeries& l : lines) l.label.clear();
+        }
+        WriteImageFile(
+            pictures + "/error_over_frames_" + SafeName(seq) + "_" + SafeName(c) + ".png",
+            LineChart(lines, o));
+        ++written;
+      }
+      if (g.has_joints) {
+        joint_configs.push_back(c);
+        joint_means.emplace_back();
+        for (int j = 0; j < kNumJoints; ++j) joint_means.back().push_back(g.JointMean(j));
+      }
+    }
+    if (!joint_configs.empty()) {
+      ChartOptions o;
+      o.width = 1200;
+      o.height = 540;
+      o.title = seq + ": mean error per joint, over the frames of all runs";
+      o.y_label = "error (mm)";
+      std::vector<std::string> joints;
+      for (int j = 0; j < kNumJoints; ++j) joints.push_back(JointName(j));
+      WriteImageFile(pictures + "/per_joint_" + SafeName(seq) + ".png",
+                     GroupedBarChart(joints, joint_configs, joint_means, o));
+      ++written;
+    }
+  }
+  std::cout << "wrote " << written << " pictures to " << pictures << "/\n";
   return 0;
 }
 
