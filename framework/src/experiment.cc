@@ -5,6 +5,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -114,6 +115,11 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
     if (result.residual_evaluations > 0) {
       record["residual_evaluations"] = result.residual_evaluations;
     }
+    // Per joint, named, for the report's per-joint means (null where a true endpoint is absent).
+    const std::array<double, kNumJoints> joint_errors = JointErrors(est, seq.endpoints()[f]);
+    Json joints = Json::object();
+    for (int j = 0; j < kNumJoints; ++j) joints[JointName(j)] = joint_errors[j];
+    record["joint_error_mm"] = std::move(joints);
     if (seq.states()[f].size() == x.size()) {
       CostBatch diag;
       tracker.likelihood().Evaluate({x, seq.states()[f]}, &diag);
