@@ -115,6 +115,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
     if (result.residual_evaluations > 0) {
       record["residual_evaluations"] = result.residual_evaluations;
     }
+    if (m.contains("recovery")) record["recovered"] = result.recovered;
     // Per joint, named, for the report's per-joint means (null where a true endpoint is absent).
     const std::array<double, kNumJoints> joint_errors = JointErrors(est, seq.endpoints()[f]);
     Json joints = Json::object();

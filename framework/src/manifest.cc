@@ -5,6 +5,7 @@
 
 #include "mocap/io.h"
 #include "mocap/prediction.h"
+#include "mocap/tracker.h"
 
 namespace mocap {
 
@@ -61,11 +62,8 @@ TopLevel ReadTopLevel(const Json& m, bool allow_grid) {
     s.Child("options");
     s.Finish();
   }
-  {
-    ConfigReader p(r.Child("prediction"));
-    p.Choice("type", "constant_position", PredictionTypes());
-    p.Finish();
-  }
+  CreatePrediction(r.Child("prediction"));  // its own validation: type and options
+  ReadRecoveryOptions(r.Child("recovery"));
   {
     ConfigReader o(r.Child("output"));
     o.String("dir", "");

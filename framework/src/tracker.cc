@@ -1,5 +1,7 @@
 #include "mocap/tracker.h"
 
+#include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 #include "mocap/profile.h"
@@ -61,6 +63,21 @@ Tracker::Tracker(const PluginRegistry& registry, const Json& run, const Json& mo
   prediction_ = CreatePrediction(
       ConfigNode(run.contains("prediction") ? run["prediction"] : no_prediction, "/prediction"));
   context_ = std::make_unique<SearchContext>(*model_, *likelihood_, seed);
+  const Json absent;  // null: no recovery
+  recovery_ = ReadRecoveryOptions(
+      ConfigNode(run.contains("recovery") ? run["recovery"] : absent, "/recovery"));
+}
+
+RecoveryOptions ReadRecoveryOptions(const ConfigNode& block) {
+  RecoveryOptions o;
+  if (block.json().is_null()) return o;  // absent: off
+  ConfigReader r(block);
+  o.enabled = true;
+  o.cost_ratio = r.Double("cost_ratio", o.cost_ratio, 1.0, 100);
+  o.spread = r.Double("spread", o.spread, 1.0, 100);
+  o.window = r.Int("window", o.window, 1, 1000);
+  r.Finish();
+  return o;
 }
 
 Tracker::~Tracker() = default;
@@ -85,6 +102,9 @@ void Tracker::Start(const State& initial, const std::string& what) {
                              " does not match the model's " + std::to_string(model_->StateSize()));
   }
   prediction_->Reset(initial);
+  recent_costs_.clear();
+  last_estimate_ = initial;
+  context_->SetRecentMotion(Eigen::VectorXd::Zero(initial.size()));
   started_ = true;
 }
 
@@ -118,8 +138,51 @@ FrameEstimate Tracker::Search() {
   profile::Scope scope("search");  // the stages' work and their likelihood evaluations
   FrameEstimate out;
   out.predicted = predicted_;
-  State x = predicted_;
-  for (auto& stage : stages_) x = stage->Run(x, *context_);
+  auto run_stages = [&] {
+    State x = predicted_;
+    for (auto& stage : stages_) x = stage->Run(x, *context_);
+    return x;
+  };
+  State x = run_stages();
+  if (recovery_.enabled) {
+    CostBatch c;
+    context_->Evaluate({x}, &c);
+    out.cost = c.total[0];
+    if (static_cast<int>(recent_costs_.size()) >= std::min(3, recovery_.window)) {
+      std::vector<double> sorted = recent_costs_;
+      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+      const double median = sorted[sorted.size() / 2];
+      if (out.cost > recovery_.cost_ratio * median) {
+        context_->SetSpreadScale(recovery_.spread);
+        State retry = run_stages();
+        context_->SetSpreadScale(1.0);
+        context_->Evaluate({retry}, &c);
+        out.recovered = true;
+        if (c.total[0] < out.cost) {
+          x = std::move(retry);
+          out.cost = c.total[0];
+        }
+      }
+    }
+    recent_costs_.push_back(out.cost);
+    if (static_cast<int>(recent_costs_.size()) > recovery_.window) {
+      recent_costs_.erase(recent_costs_.begin());
+    }
+  }
+  // Recent motion, for searches that widen their first layer on fast motion: an exponential
+  // average (half-life one frame) of the per-coordinate displacement, rotations wrapped.
+  {
+    Eigen::VectorXd motion = context_->recent_motion();
+    if (motion.size() != x.size()) motion = Eigen::VectorXd::Zero(x.size());
+    const auto& kinds = model_->dof_kinds();
+    for (int d = 0; d < x.size(); ++d) {
+      double step = x[d] - last_estimate_[d];
+      if (kinds[d] == DofKind::kRotation) step = std::remainder(step, 2 * M_PI);
+      motion[d] = 0.5 * motion[d] + 0.5 * std::fabs(step);
+    }
+    context_->SetRecentMotion(std::move(motion));
+    last_estimate_ = x;
+  }
   prediction_->Update(x);
   out.estimate = std::move(x);
   out.evaluations = context_->evaluations();

@@ -30,6 +30,9 @@ class Prediction {
 
 // "constant_position": X-bar_t = X_{t-1} (the paper's choice).
 // "constant_velocity": X-bar_t = 2 X_{t-1} - X_{t-2} (X_{-1} = X_0 at the start).
+// "damped_velocity": X-bar_t = X_{t-1} + damping (X_{t-1} - X_{t-2}), damping in [0, 1]
+//   (option "damping", 0.5): between the two, so that an overshoot of the last estimate is not
+//   doubled into the next prediction.
 const std::vector<std::string>& PredictionTypes();
 
 // Reads a `prediction` block {"type": ...}; errors name the block's JSON pointer.

@@ -36,6 +36,15 @@ class SearchContext {
   }
   // Each layer (or iteration) reports the ensemble mean of the overall cost psi (paper Fig. 6a).
   void RecordLayer(double mean_cost) { layer_costs_.push_back(mean_cost); }
+  // Recent motion per state coordinate (mm or rad per frame): an exponential average of
+  // |x_t - x_(t-1)| over the tracked frames, set by the tracker after every frame (zero until
+  // the second). A search may widen its first layer with it on fast motion.
+  const Eigen::VectorXd& recent_motion() const { return recent_motion_; }
+  void SetRecentMotion(Eigen::VectorXd motion) { recent_motion_ = std::move(motion); }
+  // A factor on a search's first-layer spread: 1, except while the tracker's recovery searches
+  // a frame again with a wider spread.
+  double spread_scale() const { return spread_scale_; }
+  void SetSpreadScale(double scale) { spread_scale_ = scale; }
   // Work a stage does outside Evaluate, e.g. a refinement's own residual and Jacobian
   // evaluations on the image features: reported per frame beside the likelihood evaluations.
   void CountResidualEvaluations(std::int64_t n) { residual_evaluations_ += n; }
@@ -57,6 +66,8 @@ class SearchContext {
   std::int64_t residual_evaluations_ = 0;
   std::vector<double> layer_costs_;
   std::vector<Camera> cameras_;
+  Eigen::VectorXd recent_motion_;
+  double spread_scale_ = 1.0;
 };
 
 // What a search stage may rely on, given to it before it is asked anything.

@@ -26,6 +26,21 @@
 
 namespace mocap {
 
+// Recovery (the run manifest's optional /recovery block): when a frame's estimate costs more
+// than `cost_ratio` times the median cost of the last `window` frames, the frame is searched
+// again from the same prediction with every stage's first-layer spread times `spread`
+// (SearchContext::spread_scale), and the cheaper of the two estimates (psi) is kept. At most one
+// retry a frame, so a frame costs at most twice its budget (plus two evaluations). Off when the
+// block is absent.
+struct RecoveryOptions {
+  bool enabled = false;
+  double cost_ratio = 1.25;
+  double spread = 2.0;
+  int window = 10;
+};
+// Reads /recovery; errors name its JSON path.
+RecoveryOptions ReadRecoveryOptions(const ConfigNode& block);
+
 // What one Track() call did.
 struct FrameEstimate {
   State predicted;               // X-bar
@@ -34,6 +49,8 @@ struct FrameEstimate {
   // A refinement's own residual (and Jacobian) evaluations on the image features, all stages.
   std::int64_t residual_evaluations = 0;
   std::vector<double> layer_costs;  // ensemble mean cost per layer, all stages in order
+  bool recovered = false;           // the recovery searched this frame again (RecoveryOptions)
+  double cost = 0;                  // psi of the estimate, when the recovery is on (else 0)
 };
 
 class Tracker {
@@ -72,6 +89,9 @@ class Tracker {
   std::vector<std::shared_ptr<SearchStage>> stages_;
   std::vector<std::string> stage_types_;
   std::unique_ptr<Prediction> prediction_;
+  RecoveryOptions recovery_;
+  std::vector<double> recent_costs_;  // psi of the last frames' estimates (recovery)
+  State last_estimate_;               // for SearchContext::recent_motion
   std::unique_ptr<SearchContext> context_;
   std::int64_t samples_per_frame_ = 0;
   int num_cameras_ = -1;

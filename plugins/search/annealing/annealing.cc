@@ -6,6 +6,7 @@
 //                               subspace is weighted by its own marginal cost psi_i, resampled
 //                               by its own weights and recombined (crossover by part).
 // The options are the same for all four, so an experiment switches method by one word.
+#include <algorithm>
 #include <cmath>
 
 #include "mocap/decomposition.h"
@@ -40,6 +41,10 @@ struct AnnealingOptions {
   std::string covariance = kDecomposed ? "block" : "diagonal";
   // Spread of the first layer around the prediction (docs/method.md §5: 30 mm, 0.05 / 0.15 rad).
   double init_translation_mm = 30, init_global_rad = 0.05, init_joint_rad = 0.15;
+  // A spread that follows the motion: each coordinate's first-layer deviation is at least
+  // motion_spread times its recent displacement per frame (SearchContext::recent_motion), so a
+  // fast limb is searched wider than a still one. 0: the fixed spread alone.
+  double motion_spread = 0.0;
   // APF only: probability that a particle is rebuilt by crossover, every coordinate from an
   // independently resampled parent (Deutscher & Reid).
   double crossover = 0.0;
@@ -61,6 +66,7 @@ AnnealingOptions ReadOptions(const ConfigNode& node) {
   o.init_translation_mm = r.Double("init_translation_mm", o.init_translation_mm, 0, 1e4);
   o.init_global_rad = r.Double("init_global_rad", o.init_global_rad, 0, 10);
   o.init_joint_rad = r.Double("init_joint_rad", o.init_joint_rad, 0, 10);
+  o.motion_spread = r.Double("motion_spread", o.motion_spread, 0, 100);
   // Options of one variant only are refused by the others: a silent no-op ruins an experiment.
   auto refuse = [&](const char* key, const char* applies_to) {
     if (r.Has(key)) {
@@ -107,7 +113,7 @@ class AnnealingSearch final : public SearchStage {
     const int n = o_.particles, L = static_cast<int>(links.size());
     std::mt19937_64& rng = ctx.rng();
     std::vector<State> x(n, start);
-    InitialSpread(model, &x, rng);
+    InitialSpread(model, ctx, &x, rng);
 
     CostBatch costs;
     Eigen::MatrixXd w;  // N x B: weights per block (B = 1 for the plain searches)
@@ -131,17 +137,25 @@ class AnnealingSearch final : public SearchStage {
   }
 
  private:
-  void InitialSpread(const BodyModel& model, std::vector<State>* x, std::mt19937_64& rng) const {
+  void InitialSpread(const BodyModel& model, const SearchContext& ctx, std::vector<State>* x,
+                     std::mt19937_64& rng) const {
     std::normal_distribution<double> g(0.0, 1.0);
     const auto& kinds = model.dof_kinds();
     const int root_dofs = model.links()[0].dof_count;
-    for (State& s : *x) {
-      for (int d = 0; d < s.size(); ++d) {
-        const double sd = kinds[d] == DofKind::kTranslation ? o_.init_translation_mm
-                          : d < root_dofs                   ? o_.init_global_rad
-                                                            : o_.init_joint_rad;
-        s[d] += sd * g(rng);
+    const int dim = static_cast<int>(x->front().size());
+    std::vector<double> sd(dim);
+    const Eigen::VectorXd& motion = ctx.recent_motion();
+    for (int d = 0; d < dim; ++d) {
+      sd[d] = kinds[d] == DofKind::kTranslation ? o_.init_translation_mm
+              : d < root_dofs                   ? o_.init_global_rad
+                                                : o_.init_joint_rad;
+      if (o_.motion_spread > 0 && motion.size() == dim) {
+        sd[d] = std::max(sd[d], o_.motion_spread * motion[d]);
       }
+      if (ctx.spread_scale() != 1.0) sd[d] *= ctx.spread_scale();
+    }
+    for (State& s : *x) {
+      for (int d = 0; d < s.size(); ++d) s[d] += sd[d] * g(rng);
       model.ReflectIntoLimits(&s);
     }
   }
@@ -261,4 +275,6 @@ MOCAP_DEFINE_PLUGIN(
     "search", SearchStage, mocap::AnnealingSearch, MOCAP_SEARCH_NAME, MOCAP_SEARCH_SUMMARY,
     "layers (10), particles (100): the budget is layers x particles per frame\n" MOCAP_ALPHA_HELP
     "gamma (0.4), delta_mm2 (1), delta_rad2 (0.0001): adaptive diffusion\n"
-    "init_translation_mm (30), init_global_rad (0.05), init_joint_rad (0.15)\n" MOCAP_VARIANT_HELP)
+    "init_translation_mm (30), init_global_rad (0.05), init_joint_rad (0.15)\n"
+    "motion_spread (0): first-layer spread at least this times the recent motion per "
+    "frame\n" MOCAP_VARIANT_HELP)
