@@ -38,7 +38,9 @@ set(MOCAP_BODY_SOURCES
 )
 set(MOCAP_TOOLS_SOURCES
   src/bvh.cc
+  src/c3d.cc
   src/dataset.cc
+  src/humaneva.cc
   src/experiment.cc
   src/ik.cc
   src/manifest.cc
@@ -99,7 +101,8 @@ mocap_add_layer(body SOURCES ${MOCAP_BODY_SOURCES}
 # imgcodecs is public: sequences are images on disk, and their users read and write them too.
 mocap_add_layer(tools SOURCES ${MOCAP_TOOLS_SOURCES}
   PUBLIC mocap_core mocap_vision mocap_body opencv_imgcodecs
-  PRIVATE Ceres::ceres TBB::tbb Threads::Threads)
+  PRIVATE Ceres::ceres TBB::tbb Threads::Threads
+  opencv_videoio)  # HumanEva-I's .avi videos (humaneva.cc)
 # The commit recorded in every result's provenance, read at build time (not at configure time,
 # which would go stale with every commit after it).
 set(MOCAP_GIT_HEADER ${CMAKE_CURRENT_BINARY_DIR}/generated/mocap_git_commit.h)
@@ -131,11 +134,13 @@ install(TARGETS mocap RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 if(MOCAP_BUILD_TESTS)
   mocap_add_test(framework_tests SOURCES
     src/bvh_test.cc
+    src/c3d_test.cc
     src/camera_test.cc
     src/chamfer_test.cc
     src/config_test.cc
     src/edge_prior_test.cc
     src/experiment_test.cc
+    src/humaneva_test.cc
     src/ik_test.cc
     src/metric_test.cc
     src/observation_test.cc

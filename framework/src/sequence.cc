@@ -346,6 +346,25 @@ void WriteImageFile(const std::string& path, const cv::Mat& bgr) {
 
 // ---- SequenceReader -------------------------------------------------------------------------
 
+SequenceSource::~SequenceSource() = default;
+
+SequenceReader::SequenceReader(std::string dir, SequenceHeader header, std::vector<Camera> cameras,
+                               std::vector<Endpoints> endpoints, std::vector<State> states,
+                               std::shared_ptr<const SequenceSource> source)
+    : dir_(std::move(dir)),
+      header_(std::move(header)),
+      cameras_(std::move(cameras)),
+      endpoints_(std::move(endpoints)),
+      states_(std::move(states)),
+      source_(std::move(source)) {
+  const auto frames = static_cast<size_t>(header_.frame_count);
+  if (cameras_.size() != header_.camera_names.size() || !source_ ||
+      (!endpoints_.empty() && endpoints_.size() != frames) ||
+      (!states_.empty() && states_.size() != frames)) {
+    Fail(dir_, "inconsistent sequence: cameras, ground truth and frame count differ");
+  }
+}
+
 SequenceReader::SequenceReader(const std::string& dir) : dir_(dir) {
   const std::string header_path = HeaderPath(dir_);
   if (!Exists(header_path)) {
@@ -452,6 +471,7 @@ cv::Mat SequenceReader::Image(int frame, int camera) const {
     Fail(dir_, "frame " + std::to_string(frame) + " out of range [0, " +
                    std::to_string(header_.frame_count) + ") (camera " + name + ")");
   }
+  if (source_) return source_->Image(frame, camera);
   return ReadImage(SequenceWriter::ImagePath(dir_, name, frame, header_.image_format),
                    header_.width, header_.height,
                    "frame " + std::to_string(frame) + ", camera " + name);
@@ -462,6 +482,7 @@ cv::Mat SequenceReader::Background(int camera) const {
     Fail(dir_, "camera index " + std::to_string(camera) + " out of range [0, " +
                    std::to_string(cameras_.size()) + ")");
   }
+  if (source_) return source_->Background(camera);
   const std::string& name = header_.camera_names[camera];
   return ReadImage(BackgroundPath(dir_, name), header_.width, header_.height,
                    "background, camera " + name);

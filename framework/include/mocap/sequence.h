@@ -14,6 +14,7 @@
 // camera and projects within kSubjectViewMargin image sizes of its image.
 #pragma once
 
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <string>
@@ -42,11 +43,29 @@ struct SequenceHeader {
   nlohmann::json extra;  // free-form provenance (synth options, seed, ...)
 };
 
+// Where a SequenceReader gets its pictures when the sequence is not in this layout (HumanEva's
+// own layout, humaneva.h). Frame and camera indices are checked by the reader before the call.
+class SequenceSource {
+ public:
+  SequenceSource() = default;
+  SequenceSource(const SequenceSource&) = delete;
+  SequenceSource& operator=(const SequenceSource&) = delete;
+  virtual ~SequenceSource();
+  // 8-bit BGR images of the header's size; throw std::runtime_error naming the file.
+  virtual cv::Mat Image(int frame, int camera) const = 0;
+  virtual cv::Mat Background(int camera) const = 0;
+};
+
 class SequenceReader {
  public:
   // Reads and checks the header, calibrations and ground truth (see above); images are read
   // lazily. Throws std::runtime_error naming the file, and the camera, line or frame.
   explicit SequenceReader(const std::string& dir);
+  // A sequence in another layout: header, cameras and ground truth as given (endpoints and
+  // states: frame_count entries or none), pictures from `source`. `dir` names it in errors.
+  SequenceReader(std::string dir, SequenceHeader header, std::vector<Camera> cameras,
+                 std::vector<Endpoints> endpoints, std::vector<State> states,
+                 std::shared_ptr<const SequenceSource> source);
 
   const SequenceHeader& header() const { return header_; }
   const std::vector<Camera>& cameras() const { return cameras_; }
@@ -70,6 +89,7 @@ class SequenceReader {
   std::vector<Camera> cameras_;
   std::vector<Endpoints> endpoints_;
   std::vector<State> states_;
+  std::shared_ptr<const SequenceSource> source_;  // null: this layout's files
 };
 
 // Writes a sequence. Files are written atomically; `Finish` writes the header last, so a folder
