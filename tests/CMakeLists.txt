@@ -33,6 +33,7 @@ mocap_add_test(integration_tests SOURCES
   check_test.cc
   end_to_end_test.cc
   hostile_input_test.cc
+  humaneva_run_test.cc
   nothing_lost_test.cc
   LIBS ${CMAKE_DL_LIBS})
 add_dependencies(integration_tests mocap_plugins ${MOCAP_FIXTURES} mocap)

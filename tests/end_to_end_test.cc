@@ -2,6 +2,7 @@
 // independence, `check` over experiments/, and clear errors on bad input.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -149,6 +150,18 @@ TEST_F(EndToEnd, CheckPassesOnEveryExperimentAndFailsWithThePath) {
     if (ReadFile(e.path().string()).find("../shared/data") != std::string::npos &&
         !fs::exists(std::string(MOCAP_SOURCE_DIR) + "/../shared/data")) {
       std::cout << "skipping " << e.path() << ": ../shared/data is absent\n";
+      continue;
+    }
+    // HumanEva is licensed, so not here: its manifests must refuse clearly, naming the root.
+    if (ReadFile(e.path().string()).find("\"humaneva\"") != std::string::npos &&
+        std::getenv("MOCAP_HUMANEVA_ROOT") == nullptr) {
+      EXPECT_EQ(testing::Shell("cd " + std::string(MOCAP_SOURCE_DIR) + " && " + kMocap + " check " +
+                                   e.path().string() + kPlugins,
+                               dir + "/log"),
+                1)
+          << e.path();
+      EXPECT_NE(ReadFile(dir + "/log").find("/dataset/humaneva/root: not set"), std::string::npos)
+          << e.path() << ": " << ReadFile(dir + "/log");
       continue;
     }
     ++n;

@@ -3,6 +3,8 @@
 #include <filesystem>
 
 #include "mocap/body_model.h"
+#include "mocap/humaneva.h"
+#include "mocap/ik.h"
 #include "mocap/io.h"
 #include "mocap/skeleton.h"
 #include "mocap/synth.h"
@@ -78,9 +80,30 @@ void CheckStateSize(int states, int model_state_size, const std::string& where) 
 
 void CheckSequence(const Json& manifest, const SequenceReader& seq, int model_state_size) {
   const FrameRange range = ResolveFrames(manifest, seq, -1);
-  RequireGroundTruth(seq);
+  // Without states a run starts from the inverse kinematics of the first frame's endpoints.
+  RequireGroundTruth(seq, false);
+  if (seq.states().empty()) {
+    if (!seq.endpoints()[range.first].allFinite()) {
+      throw std::runtime_error(seq.dir() + ": frame " + std::to_string(range.first) +
+                               " (the first tracked) has no complete ground truth to start from");
+    }
+    return;
+  }
   CheckStateSize(static_cast<int>(seq.states()[range.first].size()), model_state_size,
                  seq.dir() + "/ground_truth/states.csv");
+}
+
+// /dataset/humaneva, read with its root resolved; a root that is not set is refused here.
+humaneva::DatasetBlock HumanEvaBlock(const Json& ds) {
+  humaneva::DatasetBlock b =
+      humaneva::ReadDatasetBlock(ConfigNode(ds["humaneva"], "/dataset/humaneva"));
+  if (b.options.trial.root.empty()) {
+    throw ConfigError("/dataset/humaneva/root",
+                      std::string("not set: point it at your HumanEva copy with --set "
+                                  "/dataset/humaneva/root=DIR or the environment variable ") +
+                          humaneva::kRootVariable);
+  }
+  return b;
 }
 
 }  // namespace
@@ -97,12 +120,48 @@ Json SubjectModelOptions(const Json& options, const SequenceReader& seq) {
   return out;
 }
 
-void RequireGroundTruth(const SequenceReader& seq) {
-  if (!seq.has_ground_truth() || seq.states().empty()) {
+void RequireGroundTruth(const SequenceReader& seq, bool states_needed) {
+  if (seq.header().extra.contains("humaneva") && !seq.has_ground_truth()) {
+    throw std::runtime_error(
+        seq.dir() + ": no ground truth (" +
+        humaneva::Trial{"", "", seq.header().extra["humaneva"].value("action", ""),
+                        seq.header().extra["humaneva"].value("trial", 1)}
+            .Stem() +
+        ".c3d is absent from Mocap_Data, as for HumanEva's test data, and "
+        "/dataset/humaneva/ground_truth_csv is not given): it starts the first frame and "
+        "scores every frame");
+  }
+  if (!seq.has_ground_truth() || (states_needed && seq.states().empty())) {
     throw std::runtime_error(seq.dir() +
                              ": ground truth (endpoints.csv and states.csv) is needed to "
                              "initialise the first frame and to evaluate");
   }
+}
+
+SequenceReader OpenDataset(const Json& manifest, const std::string& path) {
+  const Json& ds = manifest["dataset"];
+  if (!ds.contains("humaneva")) return SequenceReader(path);
+  return humaneva::OpenSequence(HumanEvaBlock(ds).options);
+}
+
+State StartState(const SequenceReader& seq, const BodyModel& model, int first,
+                 std::string* source) {
+  if (!seq.states().empty()) {
+    if (source != nullptr) *source = seq.dir() + "/ground_truth/states.csv";
+    return seq.states()[first];
+  }
+  RequireGroundTruth(seq, false);
+  const Endpoints& target = seq.endpoints()[first];
+  if (!target.allFinite()) {
+    throw std::runtime_error(seq.dir() + ": frame " + std::to_string(first) +
+                             " has absent ground-truth endpoints; a run without states starts "
+                             "from their inverse kinematics, so choose a frame where all are "
+                             "present");
+  }
+  if (source != nullptr) {
+    *source = seq.dir() + ": inverse kinematics of frame " + std::to_string(first) + "'s endpoints";
+  }
+  return FitSequence(model, {target}, model.DefaultPose())[0].state;
 }
 
 FrameRange ResolveFrames(const Json& manifest, const SequenceReader& seq, int max_frames) {
@@ -110,6 +169,21 @@ FrameRange ResolveFrames(const Json& manifest, const SequenceReader& seq, int ma
   FrameRange r;
   r.first = ds.value("first_frame", 0);
   r.count = ds.value("frames", -1);
+  if (ds.contains("humaneva")) {
+    // HumanEva's 1-based dataset frames [first, last]; frame i of the reader is frame i + 1.
+    const humaneva::DatasetBlock b =
+        humaneva::ReadDatasetBlock(ConfigNode(ds["humaneva"], "/dataset/humaneva"));
+    if (b.first > 0) {
+      if (b.last > seq.header().frame_count) {
+        throw ConfigError(
+            b.partition.empty() ? "/dataset/humaneva/frames" : "/dataset/humaneva/partition",
+            "frames " + std::to_string(b.first) + ".." + std::to_string(b.last) + " pass the " +
+                std::to_string(seq.header().frame_count) + " synchronised frames of " + seq.dir());
+      }
+      r.first = b.first - 1 + r.first;
+      if (r.count < 0) r.count = b.last - b.first + 1 - (r.first - (b.first - 1));
+    }
+  }
   // A run of zero frames scores nothing and would report an error of 0 mm.
   if (ds.contains("frames") && r.count < 1) {
     throw ConfigError("/dataset/frames", "must be >= 1, got " + ds["frames"].dump());
@@ -131,6 +205,10 @@ FrameRange ResolveFrames(const Json& manifest, const SequenceReader& seq, int ma
 
 void CheckDataset(const Json& manifest, const PluginRegistry& registry, int model_state_size) {
   const Json& ds = manifest["dataset"];
+  if (ds.contains("humaneva")) {
+    CheckSequence(manifest, humaneva::OpenSequence(HumanEvaBlock(ds).options), model_state_size);
+    return;
+  }
   const std::string path = ds["path"].get<std::string>();
   if (!ds.contains("synthesize")) {
     if (!fs::exists(path + "/sequence.json")) {
@@ -167,6 +245,15 @@ void CheckDataset(const Json& manifest, const PluginRegistry& registry, int mode
 
 std::string EnsureDataset(const Json& manifest, const PluginRegistry& registry, bool quiet) {
   const Json& ds = manifest["dataset"];
+  if (ds.contains("humaneva")) {
+    // Not a folder: the trial's name under its subject, for results (OpenDataset reads it).
+    // The frame range is part of the name, so that `mocap report` keeps the ranges of one
+    // trial apart (the HumanEva-II table scores three prefixes of each sequence).
+    const humaneva::DatasetBlock b = HumanEvaBlock(ds);
+    const humaneva::Trial& t = b.options.trial;
+    return t.SubjectDir() + "/" + humaneva::SequenceName(t) +
+           (b.first > 0 ? "_f" + std::to_string(b.first) + "-" + std::to_string(b.last) : "");
+  }
   const std::string path = ds["path"].get<std::string>();
   if (!ds.contains("synthesize")) return path;
   const Json& synth = ds["synthesize"];

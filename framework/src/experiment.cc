@@ -55,14 +55,15 @@ Json StateToJson(const State& x) {
 Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::string& out_dir,
             const std::string& seq_dir, const FrameRange& range, const ExperimentOptions& options) {
   const Json& m = run.manifest;
-  SequenceReader seq(seq_dir);
+  const SequenceReader seq = OpenDataset(m, seq_dir);
   Tracker tracker(registry, m, SubjectModelOptions(OptionsOf(m["model"]), seq), run.seed);
   const BodyModel& model = tracker.model();
   const int first = range.first, count = range.count;
-  RequireGroundTruth(seq);
-  const State& init = seq.states()[first];
+  RequireGroundTruth(seq, false);
+  std::string init_source;  // the true state, or (without states) IK of the true endpoints
+  const State init = StartState(seq, model, first, &init_source);
   tracker.StartSequence(seq.cameras(), seq.Backgrounds());
-  tracker.Start(init, seq_dir + "/ground_truth/states.csv");
+  tracker.Start(init, init_source);
   const EndpointRegistration registration(model, init, seq.endpoints()[first]);
   const int overlays = m.value("output", Json::object()).value("overlays", 3);
 
@@ -111,7 +112,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
                    {"evaluations", result.evaluations},
                    {"layer_costs", result.layer_costs},
                    {"pose", StateToJson(x)}};
-    if (seq.states()[f].size() == x.size()) {
+    if (!seq.states().empty() && seq.states()[f].size() == x.size()) {
       CostBatch diag;
       tracker.likelihood().Evaluate({x, seq.states()[f]}, &diag);
       record["cost_estimate"] = diag.total[0];
@@ -243,7 +244,8 @@ Json RunExperiment(const Json& manifest, const PluginRegistry& registry,
   std::vector<FrameRange> ranges(runs.size());
   for (size_t i = 0; i < runs.size(); ++i) {
     sequences[i] = EnsureDataset(runs[i].manifest, registry, options.quiet);
-    ranges[i] = ResolveFrames(runs[i].manifest, SequenceReader(sequences[i]), options.max_frames);
+    ranges[i] = ResolveFrames(runs[i].manifest, OpenDataset(runs[i].manifest, sequences[i]),
+                              options.max_frames);
   }
   // One writer per results folder from here on (refused, or waited for with options.wait).
   const ResultsFolderLock lock(out_dir, options.wait, options.quiet);

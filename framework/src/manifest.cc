@@ -32,7 +32,12 @@ TopLevel ReadTopLevel(const Json& m, bool allow_grid) {
   t.repeats = r.Int("repeats", 1, 1, 1000);
   {
     ConfigReader d(r.Require("dataset"));
-    if (d.String("path", "").empty()) throw ConfigError("/dataset/path", "missing key");
+    // A HumanEva trial (humaneva.h) needs no sequence folder.
+    const bool humaneva = d.Has("humaneva");
+    if (d.String("path", "").empty() && !humaneva) {
+      throw ConfigError("/dataset/path", "missing key");
+    }
+    d.Child("humaneva");
     d.Int("first_frame", 0, 0, 10000000);
     // Absent means every frame; zero frames would be a run with nothing scored (error 0 mm).
     d.Int("frames", 1, 1, 10000000);

@@ -33,8 +33,21 @@ struct FrameRange {
 FrameRange ResolveFrames(const Json& manifest, const SequenceReader& sequence, int max_frames);
 
 // Throws std::runtime_error naming the sequence when it has no ground truth (endpoints.csv and
-// states.csv), which starts the first frame and scores every frame.
-void RequireGroundTruth(const SequenceReader& sequence);
+// states.csv), which starts the first frame and scores every frame. With `states_needed` false,
+// endpoints alone suffice (a run then starts from their inverse kinematics, StartState).
+void RequireGroundTruth(const SequenceReader& sequence, bool states_needed = true);
+
+// The sequence of a run: the HumanEva trial of /dataset/humaneva (humaneva.h), otherwise the
+// sequence folder `path` (EnsureDataset's answer). Throws like the readers it opens; a HumanEva
+// root that is not set is a ConfigError at /dataset/humaneva/root.
+SequenceReader OpenDataset(const Json& manifest, const std::string& path);
+
+// The state a run starts from at frame `first`: the sequence's true state when it has states,
+// otherwise the inverse kinematics (ik.h, FitSequence from the model's default pose) of the
+// frame's ground-truth endpoints, which must all be present. `source` (may be null) says which,
+// for error messages. Throws std::runtime_error naming the sequence and frame.
+State StartState(const SequenceReader& sequence, const BodyModel& model, int first,
+                 std::string* source);
 
 // The body model's options for a sequence: the manifest's, plus the subject's measurements that a
 // motion-capture sequence carries (extra.subject_dimensions) for keys the manifest does not set.

@@ -1,0 +1,213 @@
+// HumanEva end to end: a synthetic sequence written in HumanEva's own layout (cameras as .cal,
+// PNG folders with per-camera lead frames, .ofs sync files, a C3D of virtual markers) reads back
+// as the same sequence, tracks for 3 frames through `mocap run`, and scores the same error as
+// the same sequence in the project's own layout; `mocap check` names what is missing.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "mocap/config.h"
+#include "mocap/humaneva.h"
+#include "mocap/io.h"
+#include "mocap/sequence.h"
+#include "mocap/synth.h"
+#include "test_util.h"
+
+namespace mocap {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kMocap = std::string(MOCAP_BINARY_DIR) + "/bin/mocap";
+const std::string kPlugins = std::string(" --plugin-dir ") + MOCAP_PLUGIN_DIR;
+// The child processes must not see a HumanEva copy of the user's.
+const std::string kNoRoot = std::string("env -u ") + humaneva::kRootVariable + " ";
+
+struct Fixture {
+  std::string synth, ours, root;
+  std::vector<Endpoints> expected;  // what the official conversion gives back from the markers
+};
+
+// Made once per process: a 3-frame synthetic walk, its HumanEva copy (S2 Combo_1, HumanEva-II:
+// 4 cameras; lead frames 0, 1, 2, 3) and its copy in our layout with the endpoints that the
+// HumanEva conversion must give (see WriteHumanEvaCopy) and no states, so that both runs start
+// from the same inverse kinematics.
+const Fixture& Data() {
+  static const Fixture f = [] {
+    Fixture d;
+    const std::string dir = testing::FreshDir("humaneva_run");
+    d.synth = dir + "/synth";
+    d.ours = dir + "/ours";
+    d.root = dir + "/HumanEva";
+    auto registry = testing::BuildTreeRegistry();
+    const Json empty = Json::object();
+    auto model = registry->CreateModel("cone_body", ConfigNode(empty, "/o"), "/t");
+    SynthOptions o;
+    o.frames = 3;
+    o.seed = 2;
+    SynthesizeInPlace(*model, o, d.synth, nullptr);
+    const SequenceReader synth(d.synth);
+    d.expected = humaneva::WriteHumanEvaCopy(synth, {d.root, "S2", "Combo", 1}, {0, 1, 2, 3});
+    SequenceHeader h = synth.header();
+    h.name = "ours";
+    SequenceWriter w(d.ours, h, synth.cameras());
+    for (int c = 0; c < 4; ++c) {
+      w.WriteBackground(c, synth.Background(c));
+      for (int k = 0; k < 3; ++k) w.WriteImage(k, c, synth.Image(k, c));
+    }
+    w.SetGroundTruth(d.expected, {});
+    w.Finish();
+    return d;
+  }();
+  return f;
+}
+
+Json Manifest() {
+  return Json::parse(R"({
+    "name": "he",
+    "seed": 4,
+    "dataset": {"path": "unused"},
+    "model": {"type": "cone_body"},
+    "likelihood": {"type": "ocm"},
+    "search": [{"type": "isa", "options": {"layers": 4, "particles": 30}}],
+    "prediction": {"type": "constant_velocity"},
+    "output": {"overlays": 0}
+  })");
+}
+
+Json HumanEvaManifest() {
+  Json m = Manifest();
+  m["dataset"] = {
+      {"humaneva", {{"subject", "S2"}, {"action", "Combo"}, {"trial", 1}, {"frames", {1, 3}}}}};
+  return m;
+}
+
+struct Outcome {
+  int status;
+  std::string log;
+};
+
+Outcome Mocap(const std::string& command, const Json& manifest, const std::string& name,
+              const std::string& extra = "", const std::string& env = kNoRoot) {
+  const std::string dir = testing::FreshDir("humaneva_" + name);
+  WriteFileAtomic(dir + "/m.json", manifest.dump(2));
+  const int status =
+      testing::Shell(env + kMocap + " " + command + " " + dir + "/m.json" + kPlugins +
+                         (command == "run" ? " -q --out " + dir + "/out" : "") + extra,
+                     dir + "/log");
+  return {status, ReadFile(dir + "/log")};
+}
+
+TEST(HumanEvaReader, ASyntheticCopyReadsBackAsTheSameSequence) {
+  const Fixture& d = Data();
+  humaneva::Options o;
+  o.trial = {d.root, "S2", "Combo", 1};
+  const SequenceReader he = humaneva::OpenSequence(o);
+  const SequenceReader synth(d.synth);
+  EXPECT_EQ(he.header().frame_count, 3);
+  EXPECT_EQ(he.header().camera_names, (std::vector<std::string>{"C1", "C2", "C3", "C4"}));
+  EXPECT_EQ(he.header().extra["humaneva"]["version"], "HumanEvaII");
+  EXPECT_EQ(he.header().extra["humaneva"]["image_offsets"]["C4"], 4);  // lead 3 + 1
+  for (int c = 0; c < 4; ++c) {
+    EXPECT_EQ(he.cameras()[c].R, synth.cameras()[c].R);
+    EXPECT_EQ(he.cameras()[c].fc, synth.cameras()[c].fc);
+    EXPECT_EQ(cv::norm(he.Background(c), synth.Background(c), cv::NORM_INF), 0);
+    // The sync skips each camera's lead frames: frame k is the synthetic frame k.
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_EQ(cv::norm(he.Image(k, c), synth.Image(k, c), cv::NORM_INF), 0)
+          << "camera " << c << " frame " << k;
+    }
+  }
+  ASSERT_EQ(he.endpoints().size(), 3u);
+  EXPECT_TRUE(he.states().empty());
+  for (int k = 0; k < 3; ++k) {
+    // float32 markers: well under a micrometre per metre, a little more through the axes.
+    EXPECT_LT((he.endpoints()[k] - d.expected[k]).cwiseAbs().maxCoeff(), 2e-3) << "frame " << k;
+    // Everything but the two endpoints the conversion fixes is the synthetic truth.
+    for (int e = 0; e < kNumEndpoints; ++e) {
+      if (e == kTorsoProximal || e == kHeadDistal || e == kLeftUpperLegDistal ||
+          e == kRightUpperLegDistal || e == kLeftUpperArmDistal || e == kRightUpperArmDistal) {
+        continue;  // the upper distal ends are put at the joint (equal in the synthetic body)
+      }
+      EXPECT_LT((he.endpoints()[k].col(e) - synth.endpoints()[k].col(e)).norm(), 2e-3)
+          << EndpointName(e);
+    }
+  }
+  // The head is 316.103 mm long whatever the body's head.
+  EXPECT_NEAR((he.endpoints()[0].col(kHeadDistal) - he.endpoints()[0].col(kHeadProximal)).norm(),
+              316.103, 1e-3);
+}
+
+TEST(HumanEvaReader, ThreeFrameRunGivesTheSameErrorAsOurFormat) {
+  const Fixture& d = Data();
+  Json ours = Manifest();
+  ours["dataset"] = {{"path", d.ours}};
+  const Outcome a = Mocap("run", ours, "run_ours");
+  ASSERT_EQ(a.status, 0) << a.log;
+  const Outcome b =
+      Mocap("run", HumanEvaManifest(), "run_he", " --set /dataset/humaneva/root=" + d.root);
+  ASSERT_EQ(b.status, 0) << b.log;
+  const Json ra = Json::parse(
+      ReadFile(std::string(MOCAP_BINARY_DIR) + "/test_output/humaneva_run_ours/out/summary.json"));
+  const Json rb = Json::parse(
+      ReadFile(std::string(MOCAP_BINARY_DIR) + "/test_output/humaneva_run_he/out/summary.json"));
+  const Json& x = ra["runs"][0];
+  const Json& y = rb["runs"][0];
+  EXPECT_EQ(y["frames"], 3);
+  EXPECT_EQ(y["sequence"], d.root + "/S2/S2_Combo_1_f1-3");
+  const double ea = x["error_mm"]["mean"].get<double>(), eb = y["error_mm"]["mean"].get<double>();
+  std::cout << "error through our layout " << ea << " mm, through HumanEva's " << eb << " mm\n";
+  EXPECT_GT(ea, 0.0);
+  EXPECT_LT(ea, 150.0);
+  EXPECT_NEAR(ea, eb, 0.05);
+  EXPECT_NEAR(x["relative_error_mm"]["mean"].get<double>(),
+              y["relative_error_mm"]["mean"].get<double>(), 0.05);
+  EXPECT_EQ(x["error_mm"]["frames"], 3);
+  EXPECT_EQ(y["error_mm"]["frames"], 3);
+  // The same through MOCAP_HUMANEVA_ROOT instead of --set.
+  const Outcome c = Mocap("check", HumanEvaManifest(), "env_root", "",
+                          std::string(humaneva::kRootVariable) + "=" + d.root + " ");
+  EXPECT_EQ(c.status, 0) << c.log;
+}
+
+TEST(HumanEvaReader, CheckSaysWhatIsMissing) {
+  const Fixture& d = Data();
+  auto check = [&](const Json& m, const std::string& name, const std::string& set) {
+    return Mocap("check", m, name, set.empty() ? "" : " --set /dataset/humaneva/root=" + set);
+  };
+  Outcome o = check(HumanEvaManifest(), "no_root", "");
+  EXPECT_EQ(o.status, 1);
+  EXPECT_NE(o.log.find("/dataset/humaneva/root: not set"), std::string::npos) << o.log;
+  o = check(HumanEvaManifest(), "bad_root", d.root + "/nowhere");
+  EXPECT_EQ(o.status, 1);
+  EXPECT_NE(o.log.find(d.root + "/nowhere: HumanEva root does not exist"), std::string::npos)
+      << o.log;
+  Json s3 = HumanEvaManifest();
+  s3["dataset"]["humaneva"]["subject"] = "S3";
+  o = check(s3, "no_subject", d.root);
+  EXPECT_EQ(o.status, 1);
+  EXPECT_NE(o.log.find(d.root + "/S3: missing: no subject S3"), std::string::npos) << o.log;
+  Json too_long = HumanEvaManifest();
+  too_long["dataset"]["humaneva"]["frames"] = {1, 9};
+  o = check(too_long, "too_long", d.root);
+  EXPECT_EQ(o.status, 1);
+  EXPECT_NE(o.log.find("/dataset/humaneva/frames: frames 1..9 pass the 3 synchronised frames"),
+            std::string::npos)
+      << o.log;
+  Json camera = HumanEvaManifest();
+  camera["dataset"]["humaneva"]["cameras"] = {"C1", "BW1"};
+  o = check(camera, "camera", d.root);
+  EXPECT_EQ(o.status, 1);
+  EXPECT_NE(o.log.find("no camera BW1 in HumanEva-II"), std::string::npos) << o.log;
+  // Test data comes without mocap: the run cannot start or score, and says which file is absent.
+  const std::string no_mocap = testing::FreshDir("humaneva_copy_without_mocap") + "/HumanEva";
+  fs::copy(d.root, no_mocap, fs::copy_options::recursive);
+  fs::remove(no_mocap + "/S2/Mocap_Data/Combo_1.c3d");
+  o = check(HumanEvaManifest(), "no_mocap", no_mocap);
+  EXPECT_EQ(o.status, 1);
+  EXPECT_NE(o.log.find("Combo_1.c3d is absent from Mocap_Data"), std::string::npos) << o.log;
+  EXPECT_EQ(check(HumanEvaManifest(), "ok", d.root).status, 0);
+}
+
+}  // namespace
+}  // namespace mocap
