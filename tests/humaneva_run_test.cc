@@ -164,6 +164,23 @@ TEST(HumanEvaReader, ThreeFrameRunGivesTheSameErrorAsOurFormat) {
               y["relative_error_mm"]["mean"].get<double>(), 0.05);
   EXPECT_EQ(x["error_mm"]["frames"], 3);
   EXPECT_EQ(y["error_mm"]["frames"], 3);
+  // The official XML beside the run: dataset frames 1-3, error.m's error per frame (equal to
+  // the project's metric here, where no pair error is exactly 0).
+  const std::string xml =
+      ReadFile(std::string(MOCAP_BINARY_DIR) + "/test_output/humaneva_run_he/out/he/humaneva.xml");
+  EXPECT_NE(xml.find("SubjectName=\"S2\" ActionType=\"Combo\" Trial=\"1\" FrameStart=\"1\" "
+                     "FrameEnd=\"3\""),
+            std::string::npos)
+      << xml.substr(0, 400);
+  EXPECT_NE(xml.find("<Number>3</Number>"), std::string::npos);
+  double sum = 0;
+  int n = 0;
+  for (size_t at = xml.find("<Error>"); at != std::string::npos; at = xml.find("<Error>", at + 1)) {
+    sum += std::stod(xml.substr(at + 7));
+    ++n;
+  }
+  EXPECT_EQ(n, 3);
+  EXPECT_NEAR(sum / n, eb, 1e-3);
   // The same through MOCAP_HUMANEVA_ROOT instead of --set.
   const Outcome c = Mocap("check", HumanEvaManifest(), "env_root", "",
                           std::string(humaneva::kRootVariable) + "=" + d.root + " ");

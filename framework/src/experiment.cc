@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "mocap/dataset.h"
+#include "mocap/humaneva.h"
 #include "mocap/io.h"
 #include "mocap/metric.h"
 #include "mocap/overlay.h"
@@ -84,6 +85,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   lines << ProvenanceRecord(run, seq_dir, registry).dump() << "\n";
 
   std::vector<double> errors, rel_errors;
+  std::vector<Endpoints> estimates;  // for HumanEva's XML (humaneva.h)
   std::vector<double> layer_sum;
   std::int64_t evaluations = 0;
   const auto t0 = std::chrono::steady_clock::now();
@@ -99,6 +101,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
     const double rel = RelativeError(est, seq.endpoints()[f]);
     errors.push_back(err);
     rel_errors.push_back(rel);
+    estimates.push_back(est);
     evaluations += result.evaluations;
     if (layer_sum.size() < result.layer_costs.size())
       layer_sum.resize(result.layer_costs.size(), 0.0);
@@ -143,6 +146,10 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   WriteFileAtomic(run_dir + "/frames.jsonl", lines.str());
+  // A HumanEva trial also gets the official XML, whose <Error> is error.m's (humaneva.h).
+  if (seq.header().extra.contains("humaneva")) {
+    humaneva::WriteResultXml(run_dir + "/humaneva.xml", humaneva::RunXml(seq, first, estimates));
+  }
   const ErrorStats abs = Summarize(errors), rel = Summarize(rel_errors);
   for (double& v : layer_sum) v /= count;
   Json summary = {

@@ -959,6 +959,36 @@ void WriteResultXml(const std::string& path, const XmlSequence& s) {
 
 // ---- the sequence -------------------------------------------------------------------------------
 
+XmlSequence RunXml(const SequenceReader& seq, int first, const std::vector<Endpoints>& est) {
+  const nlohmann::json& he = seq.header().extra.value("humaneva", nlohmann::json::object());
+  XmlSequence x;
+  x.split.dataset = he.value("version", "HumanEvaI");
+  x.split.subject = he.value("subject", "");
+  x.split.action = he.value("action", "");
+  x.split.trial = he.value("trial", 1);
+  x.split.first = first + 1;
+  x.split.last = first + static_cast<int>(est.size());
+  x.split.partition = "N/A";
+  for (const Split& s : Splits()) {
+    if (s.dataset == x.split.dataset && s.subject == x.split.subject &&
+        s.action == x.split.action && s.trial == x.split.trial && s.partition != "Paper" &&
+        s.first <= x.split.first && x.split.last <= s.last) {
+      x.split.partition = s.partition;
+      break;
+    }
+  }
+  for (size_t i = 0; i < est.size(); ++i) {
+    const int frame = first + static_cast<int>(i);
+    const FlaggedPose p = FlaggedPose::FromEndpoints(est[i]);
+    x.frame_numbers.push_back(frame + 1);
+    x.poses.push_back(p);
+    x.errors.push_back(seq.has_ground_truth()
+                           ? OfficialError(p, FlaggedPose::FromEndpoints(seq.endpoints().at(frame)))
+                           : kNan);
+  }
+  return x;
+}
+
 DatasetBlock ReadDatasetBlock(const ConfigNode& node) {
   ConfigReader r(node);
   DatasetBlock b;

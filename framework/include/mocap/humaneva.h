@@ -194,6 +194,12 @@ struct XmlSequence {
 };
 std::string ResultXml(const XmlSequence& sequence);
 void WriteResultXml(const std::string& path, const XmlSequence& sequence);  // atomic
+// The XML of a run over a trial that OpenSequence opened: the estimates of reader frames
+// [first, first + estimates.size()) as dataset frames first + 1, ..., every endpoint enabled,
+// each with OfficialError against the ground truth (N/A where the truth is absent). The root's
+// Partition is the official partition whose range holds the frames, else N/A.
+XmlSequence RunXml(const SequenceReader& sequence, int first,
+                   const std::vector<Endpoints>& estimates);
 
 // ---- The sequence ------------------------------------------------------------------------------
 
