@@ -28,14 +28,15 @@ struct Fixture {
   std::vector<Endpoints> expected;  // what the official conversion gives back from the markers
 };
 
-// Made once per process: a 3-frame synthetic walk, its HumanEva copy (S2 Combo_1, HumanEva-II:
+// Made per test (ctest runs the tests in parallel processes, so each has its own folder): a
+// 3-frame synthetic walk, its HumanEva copy (S2 Combo_1, HumanEva-II:
 // 4 cameras; lead frames 0, 1, 2, 3) and its copy in our layout with the endpoints that the
 // HumanEva conversion must give (see WriteHumanEvaCopy) and no states, so that both runs start
 // from the same inverse kinematics.
-const Fixture& Data() {
-  static const Fixture f = [] {
-    Fixture d;
-    const std::string dir = testing::FreshDir("humaneva_run");
+Fixture Data(const std::string& name) {
+  Fixture d;
+  {
+    const std::string dir = testing::FreshDir("humaneva_data_" + name);
     d.synth = dir + "/synth";
     d.ours = dir + "/ours";
     d.root = dir + "/HumanEva";
@@ -57,9 +58,8 @@ const Fixture& Data() {
     }
     w.SetGroundTruth(d.expected, {});
     w.Finish();
-    return d;
-  }();
-  return f;
+  }
+  return d;
 }
 
 Json Manifest() {
@@ -99,7 +99,7 @@ Outcome Mocap(const std::string& command, const Json& manifest, const std::strin
 }
 
 TEST(HumanEvaReader, ASyntheticCopyReadsBackAsTheSameSequence) {
-  const Fixture& d = Data();
+  const Fixture d = Data("read");
   humaneva::Options o;
   o.trial = {d.root, "S2", "Combo", 1};
   const SequenceReader he = humaneva::OpenSequence(o);
@@ -139,7 +139,7 @@ TEST(HumanEvaReader, ASyntheticCopyReadsBackAsTheSameSequence) {
 }
 
 TEST(HumanEvaReader, ThreeFrameRunGivesTheSameErrorAsOurFormat) {
-  const Fixture& d = Data();
+  const Fixture d = Data("run");
   Json ours = Manifest();
   ours["dataset"] = {{"path", d.ours}};
   const Outcome a = Mocap("run", ours, "run_ours");
@@ -188,7 +188,7 @@ TEST(HumanEvaReader, ThreeFrameRunGivesTheSameErrorAsOurFormat) {
 }
 
 TEST(HumanEvaReader, CheckSaysWhatIsMissing) {
-  const Fixture& d = Data();
+  const Fixture d = Data("check");
   auto check = [&](const Json& m, const std::string& name, const std::string& set) {
     return Mocap("check", m, name, set.empty() ? "" : " --set /dataset/humaneva/root=" + set);
   };
