@@ -35,5 +35,6 @@ mocap_add_test(integration_tests SOURCES
   hostile_input_test.cc
   humaneva_run_test.cc
   nothing_lost_test.cc
-  LIBS ${CMAKE_DL_LIBS})
+  LIBS ${CMAKE_DL_LIBS}
+  opencv_videoio)  # humaneva_run_test writes a HumanEva-I .avi
 add_dependencies(integration_tests mocap_plugins ${MOCAP_FIXTURES} mocap)

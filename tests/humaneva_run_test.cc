@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <opencv2/videoio.hpp>
 
 #include "mocap/config.h"
 #include "mocap/humaneva.h"
@@ -224,6 +225,57 @@ TEST(HumanEvaReader, CheckSaysWhatIsMissing) {
   EXPECT_EQ(o.status, 1);
   EXPECT_NE(o.log.find("Combo_1.c3d is absent from Mocap_Data"), std::string::npos) << o.log;
   EXPECT_EQ(check(HumanEvaManifest(), "ok", d.root).status, 0);
+}
+
+// HumanEva-I: 7 streams, and a camera whose frames come as an .avi instead of a folder (MJPG,
+// OpenCV's own codec, so lossy: the frames must match closely and in order, not exactly).
+TEST(HumanEvaReader, HumanEvaOneWithAVideo) {
+  const std::string dir = testing::FreshDir("humaneva_avi");
+  auto registry = testing::BuildTreeRegistry();
+  const Json empty = Json::object();
+  auto model = registry->CreateModel("cone_body", ConfigNode(empty, "/o"), "/t");
+  SynthOptions o;
+  o.frames = 3;
+  o.cameras = 7;
+  o.seed = 6;
+  SynthesizeInPlace(*model, o, dir + "/synth", nullptr);
+  const SequenceReader synth(dir + "/synth");
+  const humaneva::Trial t{dir + "/HumanEva", "S1", "Walking", 1};
+  humaneva::WriteHumanEvaCopy(synth, t, {2, 0, 1, 0, 0, 0, 0});
+  // C1's 2 lead frames and 3 frames as a video; its folder goes.
+  {
+    cv::VideoWriter video(t.VideoPath("C1"), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 60,
+                          cv::Size(synth.header().width, synth.header().height));
+    ASSERT_TRUE(video.isOpened()) << "OpenCV cannot write MJPG .avi here";
+    for (int k : {0, 0, 0, 1, 2}) video.write(synth.Image(k, 0));
+  }
+  fs::remove_all(t.ImageFolder("C1"));
+  humaneva::Options ho;
+  ho.trial = t;
+  const SequenceReader he = humaneva::OpenSequence(ho);
+  EXPECT_EQ(he.header().extra["humaneva"]["version"], "HumanEvaI");
+  EXPECT_EQ(he.header().camera_names,
+            (std::vector<std::string>{"C1", "C2", "C3", "BW1", "BW2", "BW3", "BW4"}));
+  EXPECT_EQ(he.header().frame_count, 3);
+  // Out of order on purpose: the reader seeks. Each video frame is nearest to its own synthetic
+  // frame (consecutive frames differ by motion and sensor noise; MJPG adds its own error).
+  for (int k : {2, 0, 1}) {
+    const cv::Mat got = he.Image(k, 0);
+    int nearest = -1;
+    double best = 1e30;
+    for (int other = 0; other < 3; ++other) {
+      const double d = cv::norm(got, synth.Image(other, 0), cv::NORM_L1) / got.total();
+      std::cout << "video frame " << k << " vs synthetic frame " << other << ": " << d
+                << " grey levels per pixel\n";
+      if (d < best) {
+        best = d;
+        nearest = other;
+      }
+    }
+    EXPECT_EQ(nearest, k);
+    EXPECT_LT(best, 12.0) << "frame " << k;
+    EXPECT_EQ(cv::norm(he.Image(k, 1), synth.Image(k, 1), cv::NORM_INF), 0);
+  }
 }
 
 }  // namespace
