@@ -10,8 +10,11 @@ namespace mocap {
 // Mean over the 15 virtual joints of the Euclidean error between the estimated and true
 // endpoints, mm. Joints from endpoint errors e: thorax = mean(e torsoProx, e headProx); pelvis =
 // e torsoDist; shoulder = e upperArmProx; elbow = mean(e upperArmDist, e lowerArmProx); wrist =
-// e lowerArmDist; hip = e upperLegProx; knee = mean(e upperLegDist, e lowerLegProx); ankle =
+// e lowerLegDist; hip = e upperLegProx; knee = mean(e upperLegDist, e lowerLegProx); ankle =
 // e lowerLegDist; head = e headDist. NaN endpoints (absent) are skipped.
+// This is the project's metric (summary.json, frames.jsonl). humaneva::OfficialError
+// (humaneva.h) is error.m exactly; the two differ only in that error.m drops a pair joint whose
+// errors are all exactly 0, which this one counts as 0 mm.
 double AbsoluteError(const Endpoints& estimate, const Endpoints& truth);
 
 // error_rel.m: both poses translated so that their own torsoDistal (pelvis) is at the origin,
