@@ -9,6 +9,7 @@
 
 #include "mocap/config.h"
 #include "mocap/humaneva.h"
+#include "mocap/ik.h"
 #include "mocap/io.h"
 #include "mocap/sequence.h"
 #include "mocap/synth.h"
@@ -52,6 +53,18 @@ Fixture Data(const std::string& name) {
     d.expected = humaneva::WriteHumanEvaCopy(synth, {d.root, "S2", "Combo", 1}, {0, 1, 2, 3});
     SequenceHeader h = synth.header();
     h.name = "ours";
+    // The HumanEva reader measures the subject from its ground truth; so does this copy.
+    const BodyDimensions dims = FitDimensions(d.expected, BodyDimensions());
+    h.extra["subject_dimensions"] = {{"torso_length", dims.torso_length},
+                                     {"head_length", dims.head_length},
+                                     {"shoulder_half_width", dims.shoulder_half_width},
+                                     {"shoulder_height", dims.shoulder_height},
+                                     {"hip_half_width", dims.hip_half_width},
+                                     {"hip_drop", dims.hip_drop},
+                                     {"upper_arm_length", dims.upper_arm_length},
+                                     {"lower_arm_length", dims.lower_arm_length},
+                                     {"upper_leg_length", dims.upper_leg_length},
+                                     {"lower_leg_length", dims.lower_leg_length}};
     SequenceWriter w(d.ours, h, synth.cameras());
     for (int c = 0; c < 4; ++c) {
       w.WriteBackground(c, synth.Background(c));
@@ -133,6 +146,29 @@ TEST(HumanEvaReader, ASyntheticCopyReadsBackAsTheSameSequence) {
       EXPECT_LT((he.endpoints()[k].col(e) - synth.endpoints()[k].col(e)).norm(), 2e-3)
           << EndpointName(e);
     }
+  }
+  // The subject is measured from the ground truth: the head is 316.103 mm long whatever the
+  // body's head, and so is the model's.
+  EXPECT_NEAR(he.header().extra["subject_dimensions"]["head_length"].get<double>(), 316.103, 1e-3);
+  // Ground truth from a CSV instead: the same endpoints, exactly (%.17g).
+  {
+    std::string csv = "frame";
+    for (int v = 0; v < 60; ++v) csv += ",v" + std::to_string(v);
+    csv += "\n";
+    char number[32];
+    for (int k = 0; k < 3; ++k) {
+      csv += std::to_string(k + 1);
+      for (int v = 0; v < 60; ++v) {
+        std::snprintf(number, sizeof(number), ",%.17g", d.expected[k](v));
+        csv += number;
+      }
+      csv += "\n";
+    }
+    WriteFileAtomic(d.root + "/truth.csv", csv);
+    humaneva::Options with_csv = o;
+    with_csv.ground_truth_csv = d.root + "/truth.csv";
+    const SequenceReader from_csv = humaneva::OpenSequence(with_csv);
+    for (int k = 0; k < 3; ++k) EXPECT_EQ(from_csv.endpoints()[k], d.expected[k]);
   }
   // The head is 316.103 mm long whatever the body's head.
   EXPECT_NEAR((he.endpoints()[0].col(kHeadDistal) - he.endpoints()[0].col(kHeadProximal)).norm(),

@@ -14,7 +14,9 @@
 #include <opencv2/videoio.hpp>
 #include <stdexcept>
 
+#include "mocap/ik.h"
 #include "mocap/io.h"
+#include "mocap/skeleton.h"
 
 namespace mocap::humaneva {
 namespace {
@@ -1015,6 +1017,7 @@ DatasetBlock ReadDatasetBlock(const ConfigNode& node) {
   }
   b.options.background = r.Int("background", 1, 1, 99);
   b.options.ground_truth_csv = r.String("ground_truth_csv", "");
+  b.options.fit_dimensions = r.Bool("fit_dimensions", true);
   const ConfigNode frames = r.Child("frames");
   b.partition = r.Choice("partition", "", {"", "Train", "Validate", "Test"});
   if (!frames.json().is_null()) {
@@ -1166,6 +1169,26 @@ SequenceReader OpenSequence(const Options& o) {
                {"mocap_scale", sync.mocap_scale},
                {"image_offsets", offs},
                {"ground_truth", truth}}}};
+  if (o.fit_dimensions) {
+    std::vector<Endpoints> complete;
+    for (const Endpoints& e : endpoints) {
+      if (e.allFinite()) complete.push_back(e);
+    }
+    if (!complete.empty()) {
+      // The median over the trial's complete frames; foot_length and ankles stay the model's.
+      const BodyDimensions d = FitDimensions(complete, BodyDimensions());
+      h.extra["subject_dimensions"] = {{"torso_length", d.torso_length},
+                                       {"head_length", d.head_length},
+                                       {"shoulder_half_width", d.shoulder_half_width},
+                                       {"shoulder_height", d.shoulder_height},
+                                       {"hip_half_width", d.hip_half_width},
+                                       {"hip_drop", d.hip_drop},
+                                       {"upper_arm_length", d.upper_arm_length},
+                                       {"lower_arm_length", d.lower_arm_length},
+                                       {"upper_leg_length", d.upper_leg_length},
+                                       {"lower_leg_length", d.lower_leg_length}};
+    }
+  }
   auto source = std::make_shared<Source>(images, image_offsets, backgrounds, width, height);
   // Image offsets are 1-based; Source adds the 0-based frame.
   return SequenceReader(t.SubjectDir() + "/" + SequenceName(t), std::move(h), std::move(cameras),

@@ -208,13 +208,19 @@ struct Options {
   std::vector<std::string> cameras;  // empty: every enabled stream
   int background = 1;                // k of Background_<k>_(<CAM>)
   std::string ground_truth_csv;      // instead of the C3D (ReadGroundTruthCsv)
+  // The subject's limb lengths, measured from the ground truth of every complete frame
+  // (FitDimensions, ik.h), go to header.extra.subject_dimensions, which a run passes to the
+  // body model for the keys its manifest does not set (SubjectModelOptions, dataset.h).
+  bool fit_dimensions = true;
 };
 
 // A HumanEva trial as a SequenceReader: cameras from the .cal files, frames synchronised across
 // the streams (frame i = dataset frame i + 1; frame_count = the frames every chosen camera has),
 // backgrounds (per pixel median of up to 9 frames past the first 5, the XVID repeats), ground-truth
 // endpoints from ComputePose at MocapRow (NaN where a frame is invalid) or from the CSV, no
-// states. Throws std::runtime_error naming the first missing or malformed path.
+// states; extra.humaneva records the version, trial and sync, extra.subject_dimensions the
+// measured lengths (Options::fit_dimensions). Throws std::runtime_error naming the first missing or
+// malformed path.
 SequenceReader OpenSequence(const Options& options);
 
 // Writes `seq` (this project's layout, 4 or 7 cameras, finite ground truth) as HumanEva trial
@@ -234,7 +240,7 @@ std::vector<Endpoints> WriteHumanEvaCopy(const SequenceReader& seq, const Trial&
 // The /dataset/humaneva block of a run manifest:
 //   {"root": DIR, "subject": "S2", "action": "Combo", "trial": 1, "cameras": ["C1", ...],
 //    "frames": [first, last] | "partition": "Validate" | "Train" | "Test",
-//    "background": 1, "ground_truth_csv": FILE}
+//    "background": 1, "ground_truth_csv": FILE, "fit_dimensions": true}
 // root "" (or absent) falls back to the environment variable MOCAP_HUMANEVA_ROOT. frames are
 // dataset frames (1-based, inclusive); partition picks the official range (Splits). Neither:
 // every synchronised frame. Throws ConfigError naming the key; an unset root is left "" for
