@@ -84,8 +84,12 @@ void CheckSequence(const Json& manifest, const SequenceReader& seq, int model_st
   RequireGroundTruth(seq, false);
   if (seq.states().empty()) {
     if (!seq.endpoints()[range.first].allFinite()) {
-      throw std::runtime_error(seq.dir() + ": frame " + std::to_string(range.first) +
-                               " (the first tracked) has no complete ground truth to start from");
+      const bool humaneva = seq.header().extra.contains("humaneva");
+      throw std::runtime_error(
+          seq.dir() + ": frame " + std::to_string(range.first) +
+          (humaneva ? " (HumanEva frame " + std::to_string(range.first + 1) + ")" : "") +
+          " (the first tracked) has no complete ground truth to start from (an invalid mocap "
+          "frame: a marker is missing); start at another frame");
     }
     return;
   }

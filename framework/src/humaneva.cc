@@ -1085,6 +1085,9 @@ SequenceReader OpenSequence(const Options& o) {
                                (version == Version::kOne ? "HumanEva-I" : "HumanEva-II") +
                                " (cameras:" + list + ")");
     }
+    if (std::count(chosen.begin(), chosen.end(), name) > 1) {
+      Fail(t.SubjectDir(), "camera " + name + " is chosen twice");
+    }
     const int c = static_cast<int>(it - streams.begin());
     if (!sync.enabled[c]) Fail(t.OfsPath(name), "missing (camera " + name + " has no sync)");
     stream_of.push_back(c);
