@@ -4,6 +4,7 @@
 // the same sequence in the project's own layout; `mocap check` names what is missing.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <opencv2/videoio.hpp>
 
@@ -260,6 +261,21 @@ TEST(HumanEvaReader, CheckSaysWhatIsMissing) {
   o = check(HumanEvaManifest(), "no_mocap", no_mocap);
   EXPECT_EQ(o.status, 1);
   EXPECT_NE(o.log.find("Combo_1.c3d is absent from Mocap_Data"), std::string::npos) << o.log;
+  // A marker missing at frame 1's mocap row (3): the frame is invalid, nothing to start from.
+  const std::string gap = testing::FreshDir("humaneva_copy_with_gap") + "/HumanEva";
+  fs::copy(d.root, gap, fs::copy_options::recursive);
+  const std::string c3d_path = gap + "/S2/Mocap_Data/Combo_1.c3d";
+  C3dData c3d = ReadC3d(c3d_path);
+  c3d.frames[2].col(c3d.LabelIndex("LTOE")).setConstant(std::nan(""));
+  WriteC3d(c3d_path, c3d, C3dWriteOptions());
+  o = check(HumanEvaManifest(), "gap", gap);
+  EXPECT_EQ(o.status, 1);
+  EXPECT_NE(o.log.find("frame 0 (HumanEva frame 1) (the first tracked) has no complete ground"),
+            std::string::npos)
+      << o.log;
+  Json second = HumanEvaManifest();
+  second["dataset"]["humaneva"]["frames"] = {2, 3};
+  EXPECT_EQ(check(second, "gap_second", gap).status, 0);
   EXPECT_EQ(check(HumanEvaManifest(), "ok", d.root).status, 0);
 }
 
