@@ -34,7 +34,8 @@ Tracker::Tracker(const PluginRegistry& registry, const Json& run, const Json& mo
       TypeOf(run, "likelihood"), ConfigNode(OptionsOf(run["likelihood"]), "/likelihood/options"),
       "/likelihood/type");
   const LikelihoodCapabilities caps{likelihood_->decomposable(),
-                                    static_cast<int>(model_->links().size())};
+                                    static_cast<int>(model_->links().size()),
+                                    likelihood_->provides_distance_transforms()};
   const Json& search = run.at("search");
   if (!search.is_array() || search.empty()) {
     throw ConfigError("/search", "must be a non-empty array of search stages");
@@ -124,6 +125,7 @@ const State& Tracker::PrepareFrame(int frame, const std::vector<cv::Mat>& images
   }
   predicted_ = prediction_->Predict(*model_);
   context_->ResetFrameStats();
+  context_->SetPrediction(predicted_);
   FrameInput input;
   input.frame = frame;
   input.images = images;

@@ -61,6 +61,9 @@ class Likelihood {
   virtual void Evaluate(const std::vector<State>& poses, CostBatch* out) const = 0;
   // Whether Evaluate fills per-link costs (known from the options, before any frame).
   virtual bool decomposable() const = 0;
+  // Whether Observation(c).distance_transform is filled (known from the options, before any
+  // frame): local refinements read their image residuals from it.
+  virtual bool provides_distance_transforms() const { return false; }
   // Features of camera `c` of the prepared frame.
   virtual ObservationView Observation(int c) const = 0;
 };

@@ -41,6 +41,10 @@ class SearchContext {
   // the second). A search may widen its first layer with it on fast motion.
   const Eigen::VectorXd& recent_motion() const { return recent_motion_; }
   void SetRecentMotion(Eigen::VectorXd motion) { recent_motion_ = std::move(motion); }
+  // The frame's prediction X-bar (Tracker, before the first stage; empty until then): where
+  // every search starts, and what a temporal term of a refinement pulls towards.
+  const State& prediction() const { return prediction_; }
+  void SetPrediction(const State& x) { prediction_ = x; }
   // A factor on a search's first-layer spread: 1, except while the tracker's recovery searches
   // a frame again with a wider spread.
   double spread_scale() const { return spread_scale_; }
@@ -67,6 +71,7 @@ class SearchContext {
   std::vector<double> layer_costs_;
   std::vector<Camera> cameras_;
   Eigen::VectorXd recent_motion_;
+  State prediction_;
   double spread_scale_ = 1.0;
 };
 
@@ -74,6 +79,8 @@ class SearchContext {
 struct LikelihoodCapabilities {
   bool per_link_costs = false;  // CostBatch::link is filled (Likelihood::decomposable())
   int links = 0;                // its columns: the body model's links
+  // ObservationView::distance_transform is filled (Likelihood::provides_distance_transforms())
+  bool distance_transforms = false;
 };
 
 class SearchStage {

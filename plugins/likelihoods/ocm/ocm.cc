@@ -126,6 +126,8 @@ class OcmLikelihood final : public DecomposedLikelihood {
     }
   }
 
+  bool provides_distance_transforms() const override { return true; }
+
   void ObserveCamera(int c, ObservationView* view) const override {
     view->foreground = views_[c].foreground;
     view->fragments = views_[c].fragments;

@@ -49,6 +49,7 @@ RefineOptions ReadOptions(const ConfigNode& node) {
   c.sigma_px = r.Double("sigma_px", c.sigma_px, 0.1, 1000);
   c.coverage_weight = r.Double("coverage_weight", c.coverage_weight, 0, 1e6);
   c.prior_weight = r.Double("prior_weight", c.prior_weight, 0, 1e6);
+  c.temporal_weight = r.Double("temporal_weight", c.temporal_weight, 0, 1e6);
   c.contour.spacing_px = r.Double("model_spacing_px", c.contour.spacing_px, 0.25, 50);
   r.Finish();
   return o;
@@ -107,8 +108,14 @@ class CeresRefine final : public SearchStage {
  public:
   explicit CeresRefine(const ConfigNode& node) : o_(ReadOptions(node)) {}
 
-  void Configure(const BodyModel& model, const LikelihoodCapabilities&) override {
+  void Configure(const BodyModel& model, const LikelihoodCapabilities& caps) override {
     dofs_ = model.StateSize();
+    if (o_.method == "contours" && !caps.distance_transforms) {
+      throw std::runtime_error(
+          "method \"contours\" needs a likelihood that exposes its distance transforms (e.g. "
+          "ocm); set method: psi");
+    }
+    contours_ = o_.method == "contours" || (o_.method == "auto" && caps.distance_transforms);
   }
 
   // The budget, an upper bound: three gradient batches (2D+1 poses each) per iteration (the
@@ -116,9 +123,7 @@ class CeresRefine final : public SearchStage {
   // start and result. PsiFunction refuses evaluations beyond it, which ends the solve.
   // With "contours", only the final comparison: its own work is counted as residual
   // evaluations (SearchContext::CountResidualEvaluations).
-  std::int64_t SamplesPerFrame() const override {
-    return o_.method == "contours" ? 2 : Budget() + 2;
-  }
+  std::int64_t SamplesPerFrame() const override { return contours_ ? 2 : Budget() + 2; }
   std::int64_t Budget() const {
     return static_cast<std::int64_t>(o_.iterations) * 3 * (2 * dofs_ + 1);
   }
@@ -126,7 +131,7 @@ class CeresRefine final : public SearchStage {
   State Run(const State& start, SearchContext& ctx) override {
     State refined = start;
     std::vector<ObservationView> observations;
-    if (o_.method != "psi") {
+    if (contours_) {
       for (int c = 0; c < static_cast<int>(ctx.cameras().size()); ++c) {
         observations.push_back(ctx.likelihood().Observation(c));
       }
@@ -135,10 +140,10 @@ class CeresRefine final : public SearchStage {
         !observations.empty() &&
         std::all_of(observations.begin(), observations.end(),
                     [](const ObservationView& v) { return v.distance_transform.width() > 0; });
-    if (o_.method == "contours" && !have_transforms) {
+    if (contours_ && !have_transforms) {
       throw std::runtime_error(
-          "ceres_refine: method \"contours\" needs the cameras and a likelihood that exposes its "
-          "distance transforms (e.g. ocm)");
+          "ceres_refine: method \"contours\" needs the sequence's cameras and the likelihood's "
+          "distance transforms, and the frame has none");
     }
     if (have_transforms) {
       std::vector<ContourFitView> views;
@@ -147,6 +152,7 @@ class CeresRefine final : public SearchStage {
             {&ctx.cameras()[c], &observations[c].distance_transform, &observations[c].fragments});
       }
       ContourFit fit(ctx.model(), std::move(views), o_.contour);
+      if (ctx.prediction().size() == start.size()) fit.SetTemporalCentre(ctx.prediction());
       const ContourFitResult r = fit.Run(start);
       ctx.CountResidualEvaluations(r.residual_evaluations);
       refined = r.x;
@@ -181,7 +187,8 @@ class CeresRefine final : public SearchStage {
   }
 
   RefineOptions o_;
-  int dofs_ = 0;  // the model's state size (Configure)
+  int dofs_ = 0;           // the model's state size (Configure)
+  bool contours_ = false;  // the contour method (Configure: from method and the likelihood)
 };
 
 }  // namespace
@@ -198,5 +205,6 @@ MOCAP_DEFINE_PLUGIN(
     "sigma_px (10): contours: Geman-McClure scale of both residuals\n"
     "coverage_weight (1): contours: weight of the observation->model term\n"
     "prior_weight (1e-4): contours: pull to the start per 100 mm / 1 rad\n"
+    "temporal_weight (0): contours: pull to the frame's prediction, the same units\n"
     "model_spacing_px (2): contours: model fragment spacing\n"
     "step_mm (4), step_rad (0.02): psi: central-difference steps")

@@ -159,6 +159,7 @@ void ContourFit::Linearize(const State& x) {
   used_vertices_.erase(std::unique(used_vertices_.begin(), used_vertices_.end()),
                        used_vertices_.end());
   num_residuals_ = static_cast<int>(samples_.size() + 2 * matches_.size()) + dofs_;
+  if (HasTemporalTerm()) num_residuals_ += dofs_;
 }
 
 bool ContourFit::Evaluate(const double* x, double* residuals, double* jacobian) const {
@@ -257,6 +258,17 @@ bool ContourFit::Evaluate(const double* x, double* residuals, double* jacobian) 
       double* jr = jacobian + static_cast<size_t>(row) * d;
       std::fill(jr, jr + d, 0.0);
       jr[j] = root_w / unit_[j];
+    }
+  }
+  if (HasTemporalTerm()) {
+    const double root_t = std::sqrt(options_.temporal_weight);
+    for (int j = 0; j < d; ++j, ++row) {
+      residuals[row] = root_t * (x[j] - temporal_centre_[j]) / unit_[j];
+      if (jacobian != nullptr) {
+        double* jr = jacobian + static_cast<size_t>(row) * d;
+        std::fill(jr, jr + d, 0.0);
+        jr[j] = root_t / unit_[j];
+      }
     }
   }
   return true;

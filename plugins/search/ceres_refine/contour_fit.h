@@ -2,7 +2,7 @@
 // global search's estimate), Levenberg-Marquardt with Ceres on
 //   E(x) = 1/C sum_c [ 1/|Pi_c| sum_k rho(DT3_c(pi_k(x), q_k))                  model->observation
 //                    + w_cov/|O_c| sum_i rho(|o_i - pi_m(i)(x)|) ]               observation->model
-//        + w_prior sum_j ((x_j - x0_j) / unit_j)^2,
+//        + w_prior sum_j ((x_j - x0_j) / unit_j)^2 + w_time sum_j ((x_j - xbar_j) / unit_j)^2,
 // rho(d) = d^2 / (d^2 + sigma^2) (Geman-McClure, as the likelihood), so that E mirrors Eq. (3):
 //   - pi_k(x) is the projection of the point (1 - t) v0(x) + t v1(x) of a contour edge of the
 //     posed mesh; which edges are contours, which of their samples are visible, their
@@ -12,7 +12,10 @@
 //     ceres::BiCubicInterpolator so that the residual is smooth between pixels;
 //   - the observation->model term keeps the model covering the observation: without it the
 //     model could shrink onto a few strong edges and lower the first term;
-//   - joint limits are the solver's bounds.
+//   - joint limits are the solver's bounds;
+//   - the last term (optional, SetTemporalCentre) pulls towards the frame's prediction xbar: with
+//     the constant-position prediction it penalises the velocity, a temporal smoothing that
+//     trades lag for less jitter.
 // Derivatives: d pi / d x by the chain rule, analytically through the interpolant and the
 // robust function; the projection's 2x3 Jacobian and the vertices' 3xD Jacobian by central
 // differences of functions that are smooth (Camera::Project, BodyModel::PoseMesh), which is
@@ -37,6 +40,7 @@ struct ContourFitOptions {
   double sigma_px = 10;          // rho's scale (ocm's sigma_px)
   double coverage_weight = 1.0;  // w_cov
   double prior_weight = 1e-4;    // w_prior, per unit_mm = 100 mm and unit_rad = 1 rad
+  double temporal_weight = 0;    // w_time, the same units; 0: no temporal term
   double fd_step_mm = 1.0;       // central-difference steps of the vertex Jacobian
   double fd_step_rad = 2e-3;
   ContourOptions contour;  // model fragments: spacing, occlusion test
@@ -61,6 +65,8 @@ class ContourFit {
   ContourFit(const BodyModel& model, std::vector<ContourFitView> views,
              const ContourFitOptions& options);
 
+  // The temporal term's centre xbar (used when temporal_weight > 0).
+  void SetTemporalCentre(const State& centre) { temporal_centre_ = centre; }
   // Rounds of (Linearize at x, solve) from `start` (clamped into the limits).
   ContourFitResult Run(const State& start);
 
@@ -85,11 +91,16 @@ class ContourFit {
     double weight = 0;  // sqrt(w_cov / (C |O_c|))
   };
 
+  bool HasTemporalTerm() const {
+    return options_.temporal_weight > 0 && temporal_centre_.size() == dofs_;
+  }
+
   const BodyModel& model_;
   std::vector<ContourFitView> views_;
   ContourFitOptions options_;
   int dofs_ = 0;
   State prior_centre_;
+  State temporal_centre_;
   bool has_prior_centre_ = false;
   Eigen::VectorXd unit_;
   std::vector<Sample> samples_;

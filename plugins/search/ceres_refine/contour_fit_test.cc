@@ -126,6 +126,21 @@ TEST_F(ContourFitOnSyntheticFrame, ReturnsCloserToTheTruthFromAPerturbedPose) {
   EXPECT_GT(result.jacobian_evaluations, 0);
 }
 
+// The temporal term pulls towards its centre: heavily weighted, the fit stays near it; the same
+// fit without it moves towards the truth.
+TEST_F(ContourFitOnSyntheticFrame, TheTemporalTermHoldsTheFitNearItsCentre) {
+  const State start = Perturbed(25.0, 0.08);
+  ContourFitOptions held;
+  held.temporal_weight = 1e4;
+  ContourFit fit(model(), Views(), held);
+  fit.SetTemporalCentre(start);
+  const double moved = EndpointError(fit.Run(start).x) - EndpointError(start);
+  EXPECT_LT(std::fabs(moved), 2.0) << "moved " << moved << " mm of endpoint error";
+  ContourFit free_fit(model(), Views(), ContourFitOptions{});
+  free_fit.SetTemporalCentre(start);  // no effect at weight 0
+  EXPECT_LT(EndpointError(free_fit.Run(start).x), EndpointError(start) - 20.0);
+}
+
 // The plugin: with ocm it takes the contour method, counts its own work and never returns a
 // pose that psi scores worse than the start.
 TEST_F(ContourFitOnSyntheticFrame, ThePluginRefinesThroughTheLikelihoodsTransforms) {
@@ -133,6 +148,8 @@ TEST_F(ContourFitOnSyntheticFrame, ThePluginRefinesThroughTheLikelihoodsTransfor
   LikelihoodCapabilities caps;
   caps.per_link_costs = (*lik_)->decomposable();
   caps.links = static_cast<int>(model().links().size());
+  caps.distance_transforms = (*lik_)->provides_distance_transforms();
+  ASSERT_TRUE(caps.distance_transforms);
   stage->Configure(model(), caps);
   SearchContext ctx(model(), **lik_, 1);
   ctx.SetCameras(seq_->cameras());
