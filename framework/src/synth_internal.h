@@ -1,5 +1,5 @@
 // Private to the synthesizer (synth*.cc): the pieces the files of `mocap synth` share.
-//   synth_motion.cc   procedural motions (walk, gestures, boxing)
+//   synth_motion.cc   procedural motions (walk, gestures, boxing, stand)
 //   synth_room.cc     the room, its textures, the backgrounds ray-cast per camera
 //   synth_body.cc     the body's look, shading, floor shadow, drawing
 //   synth_sensor.cc   optics and sensor: blur, vignette, noise
@@ -234,6 +234,16 @@ void RenderSequence(Scene& scene, const SynthOptions& options, const std::string
 // The rest surface of `mesh` labelled as the synthesizer renders it: each vertex's link is that
 // of its dominant bone (BoneLinks, skinned_mesh.h, the skinned_mesh plugin's rule).
 Mesh MocapRestMesh(const SkinnedMesh& mesh, const std::vector<std::string>& link_names);
+
+// Scales every vertex's distance from the axes of its bones by `girth`, along the skinning:
+//   v' = v + (girth - 1) * sum_b w_b * perp_b(v),
+// perp_b(v) the component of v - head_b perpendicular to bone b's axis (head -> tail; bones
+// shorter than 1 mm are skipped and their weight renormalised away), zero for the bones of the
+// tracking link "head" (BoneLinks of `link_names`): the head keeps its size, so the ground
+// truth's top of the head (the rendered head's, HeadTop) and the fitted head length stay.
+// Positions along the bones are kept, so the joints and the limb lengths stay where they are;
+// the blend keeps the surface continuous across joints. The bones are unchanged.
+void ApplyGirth(double girth, const std::vector<std::string>& link_names, SkinnedMesh* mesh);
 
 // A BVH clip (options.mocap) driving a skinned mesh, rendered by RenderSequence.
 void SynthesizeMocap(const BodyModel& model, const SynthOptions& options,

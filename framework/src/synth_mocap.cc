@@ -73,6 +73,31 @@ std::map<std::string, std::string> DefaultJointMap(const SkinnedMesh& mesh, cons
 
 }  // namespace
 
+void ApplyGirth(double girth, const std::vector<std::string>& link_names, SkinnedMesh* mesh) {
+  const int nb = static_cast<int>(mesh->bones.size());
+  const std::vector<int> bone_link = BoneLinks(*mesh, link_names);
+  std::vector<Eigen::Vector3d> axis(nb, Eigen::Vector3d::Zero());
+  std::vector<bool> head(nb, false);
+  for (int b = 0; b < nb; ++b) {
+    const Eigen::Vector3d d = mesh->bones[b].tail - mesh->bones[b].head;
+    if (d.norm() >= 1.0) axis[b] = d.normalized();
+    head[b] = bone_link[b] >= 0 && link_names[bone_link[b]] == "head";
+  }
+  for (size_t v = 0; v < mesh->mesh.vertices.size(); ++v) {
+    const Eigen::Vector3d p = mesh->mesh.vertices[v].cast<double>();
+    Eigen::Vector3d perp = Eigen::Vector3d::Zero();
+    double weight = 0;
+    for (const auto& [b, w] : mesh->weights[v]) {
+      if (axis[b].isZero()) continue;
+      weight += w;
+      if (head[b]) continue;  // the head keeps its size (its weight still counts: a smooth neck)
+      const Eigen::Vector3d r = p - mesh->bones[b].head;
+      perp += w * (r - r.dot(axis[b]) * axis[b]);
+    }
+    if (weight > 0) mesh->mesh.vertices[v] = (p + (girth - 1.0) * perp / weight).cast<float>();
+  }
+}
+
 Mesh MocapRestMesh(const SkinnedMesh& mesh, const std::vector<std::string>& link_names) {
   const std::vector<int> bone_link = BoneLinks(mesh, link_names);
   Mesh rest = mesh.mesh;
@@ -94,17 +119,24 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options,
   BvhFrameConvention conv;
   conv.unit_mm = mo.value("unit_mm", 1.0);
   const int first = mo.value("first_frame", 0);
+  // Playing at `speed` is resampling to fps / speed: clip frames first + k * speed * clip_fps /
+  // fps, fractional ones slerped by BvhGlobalTransforms.
+  const double speed = mo.value("speed", 1.0);
+  if (!(speed > 0) || !std::isfinite(speed))
+    throw std::invalid_argument("synth: mocap.speed must be positive");
   std::vector<double> clip_frames;
+  const std::string at_speed = speed == 1.0 ? "" : " at speed " + std::to_string(speed);
   try {
-    clip_frames = ResampleFrames(clip, first, options.frames, options.fps);
+    clip_frames = ResampleFrames(clip, first, options.frames, options.fps / speed);
   } catch (const std::exception& e) {
-    throw std::runtime_error(file + ": " + e.what());
+    throw std::runtime_error(file + ": " + e.what() + at_speed);
   }
   if (clip_frames.empty() || clip_frames.back() > static_cast<double>(clip.frames.size() - 1)) {
-    throw std::runtime_error(
-        file + ": " + std::to_string(clip.frames.size()) + " frames at " +
-        std::to_string(clip.fps()) + " Hz cannot give " + std::to_string(options.frames) +
-        " frames at " + std::to_string(options.fps) + " Hz from frame " + std::to_string(first));
+    throw std::runtime_error(file + ": " + std::to_string(clip.frames.size()) + " frames at " +
+                             std::to_string(clip.fps()) + " Hz cannot give " +
+                             std::to_string(options.frames) + " frames at " +
+                             std::to_string(options.fps) + " Hz from frame " +
+                             std::to_string(first) + at_speed);
   }
   // The surface.
   BodyDimensions generic;
@@ -114,6 +146,10 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options,
   SkinnedMesh mesh = mesh_file.empty()
                          ? GenerateSkinnedMesh(generic_skeleton)
                          : LoadSkinnedMesh(mesh_file, options.mesh.value("unit_mm", 1000.0));
+  const double girth = options.mesh.is_object() ? options.mesh.value("girth", 1.0) : 1.0;
+  if (!(girth > 0) || !std::isfinite(girth))
+    throw std::invalid_argument("synth: mesh.girth must be positive");
+  if (girth != 1.0) ApplyGirth(girth, link_names, &mesh);
   std::map<std::string, std::string> joint_map = DefaultJointMap(mesh, clip);
   if (mo.contains("joint_map")) {
     for (auto it = mo["joint_map"].begin(); it != mo["joint_map"].end(); ++it) {

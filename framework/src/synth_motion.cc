@@ -219,10 +219,34 @@ Pose BoxingPose(double t) {
   return p;
 }
 
+// Standing still, arms hanging, weight on both legs: only a postural sway of the pelvis (a few
+// mm at 0.2-0.4 Hz, as in quiet standing) and slow, tiny drifts of the head and the arms. The
+// joints move well below 1 mm per frame at 60 Hz: what a tracker estimates beyond that is jitter.
+Pose StandPose(double t) {
+  Pose p;
+  p.x = 100 + 4 * std::sin(kTwoPi * t / 4.3);
+  p.y = -50 + 6 * std::sin(kTwoPi * t / 3.1 + 0.7);
+  p.yaw = 0.6 + 0.01 * std::sin(kTwoPi * t / 5.3);
+  p.lean_forward = 0.02 + 0.005 * std::sin(kTwoPi * t / 3.1 + 0.7);
+  p.roll_right = 0.004 * std::sin(kTwoPi * t / 4.3);
+  p.head = Eigen::Vector3d(0.02 * std::sin(kTwoPi * t / 6.1), -0.05, 0.0);
+  for (int s = 0; s < 2; ++s) {
+    p.leg[s].flexion = 0.02;
+    p.leg[s].abduction = 0.06;
+    p.leg[s].hinge = 0.05;
+    Limb& arm = p.arm[s];
+    arm.abduction = 0.18 + 0.01 * std::sin(kTwoPi * t / 4.7 + s);
+    arm.flexion = 0.05 + 0.01 * std::sin(kTwoPi * t / 3.7 + 2 * s);
+    arm.twist = 0.1;
+    arm.hinge = 0.25;
+  }
+  return p;
+}
+
 }  // namespace
 
 const std::vector<std::string>& MotionNames() {
-  static const std::vector<std::string> kNames = {"walk", "gestures", "boxing"};
+  static const std::vector<std::string> kNames = {"walk", "gestures", "boxing", "stand"};
   return kNames;
 }
 
@@ -231,8 +255,9 @@ State MotionState(const BodyModel& model, const SkeletonLinks& links, const std:
   if (motion == "walk") return PoseToState(model, links, WalkPose(t));
   if (motion == "gestures") return PoseToState(model, links, GesturesPose(t));
   if (motion == "boxing") return PoseToState(model, links, BoxingPose(t));
+  if (motion == "stand") return PoseToState(model, links, StandPose(t));
   throw std::invalid_argument("synth: unknown motion '" + motion +
-                              "' (expected walk, gestures or boxing)");
+                              "' (expected walk, gestures, boxing or stand)");
 }
 }  // namespace mocap::synth_internal
 

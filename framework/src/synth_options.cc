@@ -21,7 +21,7 @@ void CheckOptions(const SynthOptions& o) {
   if (!(o.camera_height_mm > 0)) fail("camera_height_mm must be positive");
   if (!(o.focal_px >= 0)) fail("focal_px must be >= 0");
   if (std::find(MotionNames().begin(), MotionNames().end(), o.motion) == MotionNames().end()) {
-    fail("unknown motion '" + o.motion + "' (expected walk, gestures or boxing)");
+    fail("unknown motion '" + o.motion + "' (expected walk, gestures, boxing or stand)");
   }
 }
 }  // namespace mocap::synth_internal
@@ -84,6 +84,9 @@ void ReadSynthOptions(ConfigReader* r, SynthOptions* o) {
       throw ConfigError(mocap.ChildPointer("file"), "missing key (a BVH file)");
     m.Double("unit_mm", 1.0, 1e-6, 1e6);
     m.Int("first_frame", 0, 0, 100000000);
+    // Playback speed: output frame k shows clip time first_frame + k * speed / fps (slerp
+    // between the clip's frames), so 2 is the same motion with twice the displacement per frame.
+    m.Double("speed", 1.0, 0.05, 20.0);
     m.Bool("ankles", true);
     m.Choice("head_top", "mesh", {"mesh", "clip"});
     for (const char* map : {"joint_map", "endpoint_map"}) {
@@ -102,6 +105,9 @@ void ReadSynthOptions(ConfigReader* r, SynthOptions* o) {
     ConfigReader m(mesh);
     m.String("file", "");
     m.Double("unit_mm", 1000.0, 1e-6, 1e6);
+    // The rendered body's girth relative to the mesh file's (ApplyGirth, synth_internal.h): a
+    // subject broader or slimmer than the tracking model, over the same skeleton.
+    m.Double("girth", 1.0, 0.5, 2.0);
     m.Finish();
     o->mesh = mesh.json();
   }

@@ -14,6 +14,8 @@
 #include "mocap/bvh.h"
 #include "mocap/sequence.h"
 #include "mocap/skeleton.h"
+#include "mocap/skinned_mesh.h"
+#include "synth_internal.h"
 #include "test_data.h"
 
 // The cone body plugin is compiled into this test; this is its exported factory (plugin.h).
@@ -136,7 +138,8 @@ TEST_P(SynthMotionTest, EveryJointProjectsInsideTheRenderedSilhouette) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Motions, SynthMotionTest, ::testing::Values("walk", "gestures", "boxing"));
+INSTANTIATE_TEST_SUITE_P(Motions, SynthMotionTest,
+                         ::testing::Values("walk", "gestures", "boxing", "stand"));
 
 TEST(SynthTest, DeterministicPerSeedAndIndependentOfTheThreadCount) {
   const auto model = MakeConeBody();
@@ -174,7 +177,7 @@ TEST(SynthTest, MotionStatesStayWithinLimitsAndOnTheFloor) {
   ASSERT_NE(skeleton, nullptr);
   const Eigen::VectorXd& lo = model->lower_limits();
   const Eigen::VectorXd& hi = model->upper_limits();
-  for (const std::string motion : {"walk", "gestures", "boxing"}) {
+  for (const std::string motion : {"walk", "gestures", "boxing", "stand"}) {
     SCOPED_TRACE(motion);
     State previous;
     double turned = 0;
@@ -287,6 +290,75 @@ TEST(SynthTest, ReadsOptionsAndRoundTripsThroughJson) {
   EXPECT_EQ(error_pointer({{"light", {{"direction", {1, 0}}}}}), "/synth/light/direction");
   EXPECT_EQ(error_pointer({{"light", {{"shadow", 2}}}}), "/synth/light/shadow");
   EXPECT_EQ(error_pointer({{"light", {{"colour", 1}}}}), "/synth/light/colour");
+  auto clip = [](const char* key, const Json& value) {
+    return Json{{"file", "clip.bvh"}, {key, value}};
+  };
+  EXPECT_EQ(error_pointer({{"mocap", clip("speed", 0)}}), "/synth/mocap/speed");
+  EXPECT_EQ(error_pointer({{"mocap", clip("speed", "fast")}}), "/synth/mocap/speed");
+  EXPECT_EQ(error_pointer({{"mesh", {{"girth", 3}}}}), "/synth/mesh/girth");
+  EXPECT_EQ(error_pointer({{"mesh", {{"girth", 0.2}}}}), "/synth/mesh/girth");
+  EXPECT_EQ(
+      error_pointer({{"mocap", clip("speed", 2)}, {"mesh", {{"girth", 1.2}}}, {"motion", "stand"}}),
+      "no error");
+}
+
+// Standing still: the joints move far less per frame than a tracker's jitter bound (3 mm), but
+// they do move (postural sway), so a frozen estimate is not exactly right either.
+TEST(SynthTest, StandingStillBarelyMoves) {
+  const auto model = MakeConeBody();
+  const auto* skeleton = dynamic_cast<const SkeletonBodyModel*>(model.get());
+  ASSERT_NE(skeleton, nullptr);
+  Endpoints previous = model->ComputeEndpoints(SynthMotionState(*skeleton, "stand", 0));
+  const Endpoints first = previous;
+  double mean_step = 0, max_step = 0, max_from_start = 0;
+  constexpr int kFrames = 600;  // 10 s at 60 Hz
+  for (int i = 1; i <= kFrames; ++i) {
+    const Endpoints e = model->ComputeEndpoints(SynthMotionState(*skeleton, "stand", i / 60.0));
+    for (int j = 0; j < kNumEndpoints; ++j) {
+      const double step = (e.col(j) - previous.col(j)).norm();
+      mean_step += step / (kFrames * kNumEndpoints);
+      max_step = std::max(max_step, step);
+      max_from_start = std::max(max_from_start, (e.col(j) - first.col(j)).norm());
+    }
+    previous = e;
+  }
+  EXPECT_LT(mean_step, 0.5);  // mm per frame
+  EXPECT_LT(max_step, 1.0);
+  EXPECT_GT(mean_step, 0.01);
+  EXPECT_LT(max_from_start, 30.0);  // mm: it stays where it stands
+}
+
+TEST(SynthTest, GirthScalesTheDistanceFromTheBonesOnly) {
+  BodyDimensions dims;
+  dims.ankles = true;
+  const KinematicSkeleton skeleton(dims);
+  const SkinnedMesh mesh = GenerateSkinnedMesh(skeleton);
+  SkinnedMesh broad = mesh;
+  std::vector<std::string> link_names;
+  for (const LinkInfo& l : skeleton.links()) link_names.push_back(l.name);
+  synth_internal::ApplyGirth(1.25, link_names, &broad);
+  int checked = 0;
+  for (size_t v = 0; v < mesh.mesh.vertices.size(); ++v) {
+    // Vertices that follow one bone only: their offset from its axis grows by exactly 1.25,
+    // except on the head, which keeps its size.
+    if (mesh.weights[v].size() != 1) continue;
+    const SkinBone& b = mesh.bones[mesh.weights[v][0].first];
+    if (b.name == "head") {
+      EXPECT_EQ(broad.mesh.vertices[v], mesh.mesh.vertices[v]);
+      continue;
+    }
+    const Eigen::Vector3d u = (b.tail - b.head).normalized();
+    const Eigen::Vector3d r0 = mesh.mesh.vertices[v].cast<double>() - b.head;
+    const Eigen::Vector3d r1 = broad.mesh.vertices[v].cast<double>() - b.head;
+    EXPECT_NEAR(r1.dot(u), r0.dot(u), 1e-3);
+    EXPECT_NEAR((r1 - r1.dot(u) * u).norm(), 1.25 * (r0 - r0.dot(u) * u).norm(), 1e-3);
+    ++checked;
+  }
+  EXPECT_GT(checked, 100);
+  for (size_t b = 0; b < mesh.bones.size(); ++b) {
+    EXPECT_EQ(broad.bones[b].head, mesh.bones[b].head);
+    EXPECT_EQ(broad.bones[b].tail, mesh.bones[b].tail);
+  }
 }
 
 TEST(SynthTest, CamerasRingTheCaptureVolume) {
@@ -481,6 +553,127 @@ TEST(SynthMocap, ClipTooShortIsAClearError) {
   } catch (const std::exception& e) {
     EXPECT_NE(std::string(e.what()).find("Boxing_Toes.bvh"), std::string::npos) << e.what();
   }
+}
+
+// A tiny clean rendering of a clip for the ground-truth comparisons: one camera, no noise.
+SynthOptions ClipOptions(const std::string& bvh, double unit_mm, int first, int frames) {
+  SynthOptions o = SmallOptions("walk");
+  o.frames = frames;
+  o.cameras = 1;
+  o.width = 160;
+  o.height = 120;
+  o.shadows = false;
+  o.noise_sigma = 0;
+  o.mocap = {{"file", bvh}, {"unit_mm", unit_mm}, {"first_frame", first}, {"ankles", true}};
+  return o;
+}
+
+// Played at twice the speed, a clip's frame k is the normal clip's frame 2k: Boxing_Toes is
+// 100 Hz, so at 60 Hz the frames lie between the clip's (slerped) at both speeds. The sequences
+// are centred separately, so the endpoints are compared relative to each one's first frame.
+TEST(SynthMocap, TwiceTheSpeedShowsEveryOtherFrame) {
+  if (!fs::exists(kBoxing)) GTEST_SKIP() << kBoxing << " not found";
+  const auto model = MakeConeBody();
+  TempDir dir("mocap_speed");
+  const SynthOptions normal = ClipOptions(kBoxing, 10.0, 526, 9);
+  SynthOptions fast = ClipOptions(kBoxing, 10.0, 526, 5);
+  fast.mocap["speed"] = 2.0;
+  Synthesize(*model, normal, dir.Sub("normal"), nullptr);
+  Synthesize(*model, fast, dir.Sub("fast"), nullptr);
+  SequenceReader a(dir.Sub("normal")), b(dir.Sub("fast"));
+  ASSERT_EQ(b.endpoints().size(), 5u);
+  EXPECT_EQ(b.header().extra["mocap"]["speed"], 2.0);  // the provenance says how it was played
+  double moved_fast = 0, moved_normal = 0;
+  for (int k = 0; k < 5; ++k) {
+    SCOPED_TRACE("frame " + std::to_string(k));
+    const Endpoints ea = a.endpoints()[2 * k].colwise() - a.endpoints()[0].col(kTorsoDistal);
+    const Endpoints eb = b.endpoints()[k].colwise() - b.endpoints()[0].col(kTorsoDistal);
+    EXPECT_LT((ea - eb).cwiseAbs().maxCoeff(), 1e-3);  // mm
+    if (k > 0) {
+      moved_fast += (b.endpoints()[k] - b.endpoints()[k - 1]).colwise().norm().mean();
+      moved_normal += (a.endpoints()[k] - a.endpoints()[k - 1]).colwise().norm().mean();
+    }
+  }
+  // The punches: about twice the displacement per frame (not exactly: the motion is not uniform).
+  EXPECT_GT(moved_fast, 1.5 * moved_normal);
+  // Fractional speeds interpolate: frame 1 at speed 1.5 lies between the normal frames 1 and 2.
+  SynthOptions between = ClipOptions(kBoxing, 10.0, 526, 2);
+  between.mocap["speed"] = 1.5;
+  Synthesize(*model, between, dir.Sub("between"), nullptr);
+  SequenceReader c(dir.Sub("between"));
+  const Eigen::Vector3d w1 = a.endpoints()[1].col(kLeftLowerArmDistal),
+                        w2 = a.endpoints()[2].col(kLeftLowerArmDistal),
+                        w = c.endpoints()[1].col(kLeftLowerArmDistal) -
+                            c.endpoints()[0].col(kTorsoDistal) + a.endpoints()[0].col(kTorsoDistal);
+  EXPECT_GT((w - w1).norm(), 0.1);
+  EXPECT_GT((w - w2).norm(), 0.1);
+  EXPECT_LT((w - w1).norm() + (w - w2).norm(), 1.5 * (w2 - w1).norm());  // the arc of a slerp
+}
+
+TEST(SynthMocap, SpeedBeyondTheClipIsAClearError) {
+  if (!fs::exists(kBoxing)) GTEST_SKIP() << kBoxing << " not found";
+  const auto model = MakeConeBody();
+  TempDir dir("mocap_speed_short");
+  // 3069 frames at 100 Hz from frame 3000: 40 frames at 60 Hz fit, at speed 2 they do not.
+  SynthOptions o = ClipOptions(kBoxing, 10.0, 3000, 30);
+  o.mocap["speed"] = 2.0;
+  try {
+    Synthesize(*model, o, dir.Sub("seq"), nullptr);
+    FAIL() << "expected an error";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("at speed 2"), std::string::npos) << e.what();
+  }
+}
+
+// A broader rendered subject over the same skeleton: the ground truth and the fitted limb lengths
+// (which the tracking model is built from, SubjectModelOptions) stay, the rendered person grows.
+void CheckGirth(const std::string& mesh_file) {
+  const auto model = MakeConeBody();
+  TempDir dir("mocap_girth");
+  SynthOptions o = ClipOptions(kBoxing, 10.0, 300, 2);
+  o.width = 328;
+  o.height = 245;
+  if (!mesh_file.empty()) o.mesh = {{"file", mesh_file}};
+  Synthesize(*model, o, dir.Sub("normal"), nullptr);
+  o.mesh["girth"] = 1.25;
+  Synthesize(*model, o, dir.Sub("broad"), nullptr);
+  SequenceReader a(dir.Sub("normal")), b(dir.Sub("broad"));
+  EXPECT_EQ(b.header().extra["mesh"]["girth"], 1.25);
+  for (int f = 0; f < 2; ++f) {
+    for (int e = 0; e < kNumEndpoints; ++e) {
+      EXPECT_LT((a.endpoints()[f].col(e) - b.endpoints()[f].col(e)).norm(), 1e-6)
+          << EndpointName(e);
+    }
+  }
+  const Json& da = a.header().extra["subject_dimensions"];
+  const Json& db = b.header().extra["subject_dimensions"];
+  for (auto it = da.begin(); it != da.end(); ++it) {
+    if (it.value().is_number()) {
+      EXPECT_NEAR(it.value().get<double>(), db[it.key()].get<double>(), 1e-6) << it.key();
+    }
+  }
+  // The silhouette: the limbs and the trunk wider by the girth, as long as before. The head keeps
+  // its size and the limbs overlap, so the area grows by less than 1.25 (1.13 in one 328 px view
+  // of the generated body and of the MakeHuman mesh when this was written); 1.0 without girth.
+  for (int f = 0; f < 2; ++f) {
+    const double area_a = cv::countNonZero(ForegroundMask(a.Image(f, 0), a.Background(0)));
+    const double area_b = cv::countNonZero(ForegroundMask(b.Image(f, 0), b.Background(0)));
+    EXPECT_GT(area_a, 500);
+    EXPECT_GT(area_b / area_a, 1.06) << "frame " << f;
+    EXPECT_LT(area_b / area_a, 1.3) << "frame " << f;
+  }
+}
+
+TEST(SynthMocap, GirthBroadensAGeneratedBodyNotItsSkeleton) {
+  if (!fs::exists(kBoxing)) GTEST_SKIP() << kBoxing << " not found";
+  CheckGirth("");
+}
+
+TEST(SynthMocap, GirthBroadensTheMakeHumanMeshNotItsSkeleton) {
+  const std::string mesh = testing::SharedFile("makehuman-male/mesh.obj");
+  if (!fs::exists(kBoxing)) GTEST_SKIP() << kBoxing << " not found";
+  if (mesh.empty()) GTEST_SKIP() << "makehuman-male/mesh.obj not found (shared test data absent)";
+  CheckGirth(mesh);
 }
 
 }  // namespace

@@ -1,6 +1,6 @@
 // The synthetic sequence generator behind `mocap synth` (the embedded default data): a body
-// model moving procedurally ("walk", "gestures", "boxing") in a procedurally cluttered room,
-// seen by a ring of cameras, rendered with shading, cloth texture, soft floor shadows and
+// model moving procedurally ("walk", "gestures", "boxing", "stand") in a procedurally cluttered
+// room, seen by a ring of cameras, rendered with shading, cloth texture, soft floor shadows and
 // sensor noise, written as a sequence (sequence.h) with its ground truth.
 //
 // Everything is a deterministic function of the options (the seed in particular): the result
@@ -31,7 +31,7 @@ struct SynthOptions {
   double fps = 60.0;
   int seed = 1;                 // room layout, clothing colours, noise
   double noise_sigma = 4.0;     // gray levels of Gaussian sensor noise (frames and backgrounds)
-  std::string motion = "walk";  // "walk", "gestures" or "boxing"
+  std::string motion = "walk";  // "walk", "gestures", "boxing" or "stand" (standing still)
   // Cameras on a circle around the origin, looking at a point 1000 mm above it, at evenly
   // spaced azimuths starting at 30 degrees (so no camera looks exactly along a world axis).
   double camera_distance_mm = 4500;
@@ -52,17 +52,22 @@ struct SynthOptions {
   // The generating model, stored as the sequence header's "model" (read from key "model").
   nlohmann::json model_config = {{"type", "cone_body"}, {"options", nlohmann::json::object()}};
   // Real motion capture instead of a procedural motion (key "mocap"; null: procedural):
-  //   {"file": "clip.bvh", "unit_mm": 56.444, "first_frame": 0, "ankles": true, "head_top": "mesh",
-  //    "joint_map": {"<mesh bone>": "<clip joint>"}, "endpoint_map": {"<endpoint>": "<joint>" or
-  //    "<joint>+<joint>" (their mean)}}
-  // The clip is resampled to `fps`, drives every bone of the rendered skinned mesh, and gives the
+  //   {"file": "clip.bvh", "unit_mm": 56.444, "first_frame": 0, "speed": 1, "ankles": true,
+  //    "head_top": "mesh", "joint_map": {"<mesh bone>": "<clip joint>"}, "endpoint_map":
+  //    {"<endpoint>": "<joint>" or "<joint>+<joint>" (their mean)}}
+  // The clip is resampled to `fps` at playback `speed` (output frame k shows the clip at frame
+  // first_frame + k * speed * clip_fps / fps; fractional frames slerp each joint's rotation,
+  // BvhGlobalTransforms), drives every bone of the rendered skinned mesh, and gives the
   // ground-truth endpoints; the ground-truth states are fitted to them by inverse kinematics
   // (ik.h) with limb lengths fitted once per sequence (stored as extra.subject_dimensions).
   // head_top "mesh": the top of the head is the rendered head's top (the clip's Head_End end
   // site lies inside it); "clip": Head_End.
   nlohmann::json mocap;
-  // The rendered surface for mocap sequences (key "mesh"): {"file": "mesh.obj", "unit_mm": 1000}
-  // (skinned_mesh.h formats); null or no file: a generated skinned body.
+  // The rendered surface for mocap sequences (key "mesh"): {"file": "mesh.obj", "unit_mm": 1000,
+  // "girth": 1} (skinned_mesh.h formats); null or no file: a generated skinned body. `girth`
+  // scales the surface's distance from its bones' axes (1.2: a body 20% broader and thicker at
+  // the same joints), so the rendered subject differs from a tracking model built from the same
+  // mesh and the sequence's fitted limb lengths, which the girth does not change.
   nlohmann::json mesh;
 };
 
