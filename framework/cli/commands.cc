@@ -179,7 +179,7 @@ int Synth(const std::vector<std::string>& args) {
       "cameras", po::value(&cameras), "number of cameras (default 4)")("seed", po::value(&seed),
                                                                        "random seed (default 1)")(
       "noise", po::value(&noise), "sensor noise sigma in gray levels (default 4)")(
-      "motion", po::value(&motion), "walk | gestures | boxing");
+      "motion", po::value(&motion), "walk | gestures | boxing | stand");
   common.Add(&desc);
   po::positional_options_description pos;
   pos.add("config", 1);
