@@ -131,6 +131,32 @@ std::vector<Case> Cases() {
          return Manifest(copy);
        },
        "ground truth (endpoints.csv and states.csv) is needed"},
+      {"mocap_clip_missing",
+       [](const std::string&) {
+         Json m = Manifest(testing::FreshDir("check_no_clip") + "/seq");
+         m["dataset"]["synthesize"] = {{"frames", 2},
+                                       {"mocap", {{"file", "/nonexistent/clip.bvh"}}}};
+         m["model"]["options"] = {{"ankles", true}};
+         return m;
+       },
+       "/dataset/synthesize/mocap/file: "},
+      {"mocap_window_beyond_the_clip_at_speed",
+       [](const std::string& w) {
+         // A clip of 3 frames at 120 Hz (the walk's own sequence has none: write one).
+         const std::string dir = testing::FreshDir("check_short_clip");
+         WriteFileAtomic(dir + "/clip.bvh",
+                         "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition "
+                         "Yposition Zposition\n End Site\n {\n  OFFSET 0 10 0\n }\n}\n"
+                         "MOTION\nFrames: 3\nFrame Time: .0083333\n0 0 0\n1 0 0\n2 0 0\n");
+         Json m = Manifest(dir + "/seq");
+         // 2 frames at 60 Hz need clip frames 0 and 2 at speed 1, 0 and 4 at speed 2.
+         m["dataset"]["synthesize"] = {{"frames", 2},
+                                       {"mocap", {{"file", dir + "/clip.bvh"}, {"speed", 2}}}};
+         m["model"]["options"] = {{"ankles", true}};
+         (void)w;
+         return m;
+       },
+       "/dataset/synthesize/mocap/first_frame: "},
       {"unknown_prediction",
        [](const std::string& w) {
          Json m = Manifest(w);

@@ -149,6 +149,7 @@ void CheckDataset(const Json& manifest, const PluginRegistry& registry, int mode
     return;
   }
   RefuseForeignFolder(path);
+  CheckSynthSources(so, "/dataset/synthesize");
   // Motion capture is fitted with the shared skeleton (ankles unless the request says not);
   // procedural motion is the synth model's own state.
   int states = model->StateSize();
@@ -177,6 +178,7 @@ std::string EnsureDataset(const Json& manifest, const PluginRegistry& registry, 
   RefuseForeignFolder(path);
   SynthOptions so;
   auto model = SynthModel(synth, registry, &so);
+  CheckSynthSources(so, "/dataset/synthesize");
   if (!quiet)
     LogLine("synthesizing " + path + " (" + std::to_string(so.frames) + " frames, " +
             std::to_string(so.cameras) + " cameras)");

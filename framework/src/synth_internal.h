@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "mocap/body_model.h"
+#include "mocap/bvh.h"
 #include "mocap/camera.h"
 #include "mocap/skinned_mesh.h"
 #include "mocap/synth.h"
@@ -244,6 +245,11 @@ Mesh MocapRestMesh(const SkinnedMesh& mesh, const std::vector<std::string>& link
 // Positions along the bones are kept, so the joints and the limb lengths stay where they are;
 // the blend keeps the surface continuous across joints. The bones are unchanged.
 void ApplyGirth(double girth, const std::vector<std::string>& link_names, SkinnedMesh* mesh);
+
+// The (fractional) clip frames that the sequence's frames show: options.mocap's first_frame,
+// speed, and options.frames at options.fps. std::runtime_error naming the file when the clip is
+// too short, std::invalid_argument for a speed that is not positive.
+std::vector<double> ClipFrames(const BvhClip& clip, const SynthOptions& options);
 
 // A BVH clip (options.mocap) driving a skinned mesh, rendered by RenderSequence.
 void SynthesizeMocap(const BodyModel& model, const SynthOptions& options,

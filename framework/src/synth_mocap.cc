@@ -73,6 +73,32 @@ std::map<std::string, std::string> DefaultJointMap(const SkinnedMesh& mesh, cons
 
 }  // namespace
 
+// Playing at `speed` is resampling to fps / speed: clip frames first + k * speed * clip_fps / fps,
+// fractional ones slerped by BvhGlobalTransforms.
+std::vector<double> ClipFrames(const BvhClip& clip, const SynthOptions& options) {
+  const nlohmann::json& mo = options.mocap;
+  const std::string file = mo.at("file").get<std::string>();
+  const int first = mo.value("first_frame", 0);
+  const double speed = mo.value("speed", 1.0);
+  if (!(speed > 0) || !std::isfinite(speed))
+    throw std::invalid_argument("synth: mocap.speed must be positive");
+  std::vector<double> clip_frames;
+  const std::string at_speed = speed == 1.0 ? "" : " at speed " + std::to_string(speed);
+  try {
+    clip_frames = ResampleFrames(clip, first, options.frames, options.fps / speed);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(file + ": " + e.what() + at_speed);
+  }
+  if (clip_frames.empty() || clip_frames.back() > static_cast<double>(clip.frames.size() - 1)) {
+    throw std::runtime_error(file + ": " + std::to_string(clip.frames.size()) + " frames at " +
+                             std::to_string(clip.fps()) + " Hz cannot give " +
+                             std::to_string(options.frames) + " frames at " +
+                             std::to_string(options.fps) + " Hz from frame " +
+                             std::to_string(first) + at_speed);
+  }
+  return clip_frames;
+}
+
 void ApplyGirth(double girth, const std::vector<std::string>& link_names, SkinnedMesh* mesh) {
   const int nb = static_cast<int>(mesh->bones.size());
   const std::vector<int> bone_link = BoneLinks(*mesh, link_names);
@@ -118,26 +144,7 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options,
   const BvhClip clip = ReadBvh(file);
   BvhFrameConvention conv;
   conv.unit_mm = mo.value("unit_mm", 1.0);
-  const int first = mo.value("first_frame", 0);
-  // Playing at `speed` is resampling to fps / speed: clip frames first + k * speed * clip_fps /
-  // fps, fractional ones slerped by BvhGlobalTransforms.
-  const double speed = mo.value("speed", 1.0);
-  if (!(speed > 0) || !std::isfinite(speed))
-    throw std::invalid_argument("synth: mocap.speed must be positive");
-  std::vector<double> clip_frames;
-  const std::string at_speed = speed == 1.0 ? "" : " at speed " + std::to_string(speed);
-  try {
-    clip_frames = ResampleFrames(clip, first, options.frames, options.fps / speed);
-  } catch (const std::exception& e) {
-    throw std::runtime_error(file + ": " + e.what() + at_speed);
-  }
-  if (clip_frames.empty() || clip_frames.back() > static_cast<double>(clip.frames.size() - 1)) {
-    throw std::runtime_error(file + ": " + std::to_string(clip.frames.size()) + " frames at " +
-                             std::to_string(clip.fps()) + " Hz cannot give " +
-                             std::to_string(options.frames) + " frames at " +
-                             std::to_string(options.fps) + " Hz from frame " +
-                             std::to_string(first) + at_speed);
-  }
+  const std::vector<double> clip_frames = ClipFrames(clip, options);
   // The surface.
   BodyDimensions generic;
   generic.ankles = true;
@@ -321,3 +328,27 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options,
                  "mocap_" + std::filesystem::path(file).stem().string(), extra);
 }
 }  // namespace mocap::synth_internal
+
+namespace mocap {
+
+void CheckSynthSources(const SynthOptions& options, const std::string& pointer) {
+  if (options.mesh.is_object()) {
+    const std::string mesh = options.mesh.value("file", "");
+    if (!mesh.empty() && !std::filesystem::exists(mesh))
+      throw ConfigError(pointer + "/mesh/file", mesh + ": no such file");
+  }
+  if (options.mocap.is_null()) return;
+  BvhClip clip;
+  try {
+    clip = ReadBvh(options.mocap.at("file").get<std::string>());
+  } catch (const std::exception& e) {
+    throw ConfigError(pointer + "/mocap/file", e.what());
+  }
+  try {
+    synth_internal::ClipFrames(clip, options);
+  } catch (const std::exception& e) {
+    throw ConfigError(pointer + "/mocap/first_frame", e.what());
+  }
+}
+
+}  // namespace mocap

@@ -77,6 +77,12 @@ void ReadSynthOptions(ConfigReader* reader, SynthOptions* options);
 // The options as a JSON object with the same keys, so that ReadSynthOptions reads it back.
 nlohmann::json SynthOptionsToJson(const SynthOptions& options);
 
+// What a motion-capture synthesis reads, checked without rendering (for `mocap check`, and before
+// `mocap run` synthesizes): the clip (options.mocap.file) parses and holds `frames` at `fps` and
+// `speed` from `first_frame`, and the mesh file, when one is named, exists. Procedural requests
+// pass. Throws ConfigError at `pointer` + "/mocap/file", "/mocap/first_frame" or "/mesh/file".
+void CheckSynthSources(const SynthOptions& options, const std::string& pointer);
+
 // The cameras of the synthetic setup (names "C1", "C2", ...), distortion-free.
 std::vector<Camera> SynthCameras(const SynthOptions& options);
 
