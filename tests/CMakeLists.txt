@@ -27,13 +27,16 @@ mocap_add_fixture(null_factory mocap_model_null_factory fixtures/null_factory_pl
 mocap_add_test(integration_tests SOURCES
   registry_test.cc
   search_test.cc
+  tracking_test.cc
   likelihood_test.cc
   silhouette_test.cc
   likelihood_conformance_test.cc
   check_test.cc
   end_to_end_test.cc
   hostile_input_test.cc
+  humaneva_run_test.cc
   nothing_lost_test.cc
   report_test.cc
-  LIBS ${CMAKE_DL_LIBS})
+  LIBS ${CMAKE_DL_LIBS}
+  opencv_videoio)  # humaneva_run_test writes a HumanEva-I .avi
 add_dependencies(integration_tests mocap_plugins ${MOCAP_FIXTURES} mocap)

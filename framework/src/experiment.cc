@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "mocap/dataset.h"
+#include "mocap/humaneva.h"
 #include "mocap/io.h"
 #include "mocap/metric.h"
 #include "mocap/overlay.h"
@@ -56,14 +57,15 @@ Json StateToJson(const State& x) {
 Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::string& out_dir,
             const std::string& seq_dir, const FrameRange& range, const ExperimentOptions& options) {
   const Json& m = run.manifest;
-  SequenceReader seq(seq_dir);
+  const SequenceReader seq = OpenDataset(m, seq_dir);
   Tracker tracker(registry, m, SubjectModelOptions(OptionsOf(m["model"]), seq), run.seed);
   const BodyModel& model = tracker.model();
   const int first = range.first, count = range.count;
-  RequireGroundTruth(seq);
-  const State& init = seq.states()[first];
+  RequireGroundTruth(seq, false);
+  std::string init_source;  // the true state, or (without states) IK of the true endpoints
+  const State init = StartState(seq, model, first, &init_source);
   tracker.StartSequence(seq.cameras(), seq.Backgrounds());
-  tracker.Start(init, seq_dir + "/ground_truth/states.csv");
+  tracker.Start(init, init_source);
   const EndpointRegistration registration(model, init, seq.endpoints()[first]);
   const int overlays = m.value("output", Json::object()).value("overlays", 3);
 
@@ -84,6 +86,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   lines << ProvenanceRecord(run, seq_dir, registry).dump() << "\n";
 
   std::vector<double> errors, rel_errors;
+  std::vector<Endpoints> estimates;  // for HumanEva's XML (humaneva.h)
   std::vector<double> layer_sum;
   std::int64_t evaluations = 0;
   const auto t0 = std::chrono::steady_clock::now();
@@ -99,6 +102,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
     const double rel = RelativeError(est, seq.endpoints()[f]);
     errors.push_back(err);
     rel_errors.push_back(rel);
+    estimates.push_back(est);
     evaluations += result.evaluations;
     if (layer_sum.size() < result.layer_costs.size())
       layer_sum.resize(result.layer_costs.size(), 0.0);
@@ -115,12 +119,13 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
     if (result.residual_evaluations > 0) {
       record["residual_evaluations"] = result.residual_evaluations;
     }
+    if (m.contains("recovery")) record["recovered"] = result.recovered;
     // Per joint, named, for the report's per-joint means (null where a true endpoint is absent).
     const std::array<double, kNumJoints> joint_errors = JointErrors(est, seq.endpoints()[f]);
     Json joints = Json::object();
     for (int j = 0; j < kNumJoints; ++j) joints[JointName(j)] = joint_errors[j];
     record["joint_error_mm"] = std::move(joints);
-    if (seq.states()[f].size() == x.size()) {
+    if (!seq.states().empty() && seq.states()[f].size() == x.size()) {
       CostBatch diag;
       tracker.likelihood().Evaluate({x, seq.states()[f]}, &diag);
       record["cost_estimate"] = diag.total[0];
@@ -151,6 +156,10 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   WriteFileAtomic(run_dir + "/frames.jsonl", lines.str());
+  // A HumanEva trial also gets the official XML, whose <Error> is error.m's (humaneva.h).
+  if (seq.header().extra.contains("humaneva")) {
+    humaneva::WriteResultXml(run_dir + "/humaneva.xml", humaneva::RunXml(seq, first, estimates));
+  }
   const ErrorStats abs = Summarize(errors), rel = Summarize(rel_errors);
   for (double& v : layer_sum) v /= count;
   Json summary = {
@@ -252,7 +261,8 @@ Json RunExperiment(const Json& manifest, const PluginRegistry& registry,
   std::vector<FrameRange> ranges(runs.size());
   for (size_t i = 0; i < runs.size(); ++i) {
     sequences[i] = EnsureDataset(runs[i].manifest, registry, options.quiet);
-    ranges[i] = ResolveFrames(runs[i].manifest, SequenceReader(sequences[i]), options.max_frames);
+    ranges[i] = ResolveFrames(runs[i].manifest, OpenDataset(runs[i].manifest, sequences[i]),
+                              options.max_frames);
   }
   // One writer per results folder from here on (refused, or waited for with options.wait).
   const ResultsFolderLock lock(out_dir, options.wait, options.quiet);

@@ -5,6 +5,7 @@
 
 #include "mocap/io.h"
 #include "mocap/prediction.h"
+#include "mocap/tracker.h"
 
 namespace mocap {
 
@@ -32,7 +33,12 @@ TopLevel ReadTopLevel(const Json& m, bool allow_grid) {
   t.repeats = r.Int("repeats", 1, 1, 1000);
   {
     ConfigReader d(r.Require("dataset"));
-    if (d.String("path", "").empty()) throw ConfigError("/dataset/path", "missing key");
+    // A HumanEva trial (humaneva.h) needs no sequence folder.
+    const bool humaneva = d.Has("humaneva");
+    if (d.String("path", "").empty() && !humaneva) {
+      throw ConfigError("/dataset/path", "missing key");
+    }
+    d.Child("humaneva");
     d.Int("first_frame", 0, 0, 10000000);
     // Absent means every frame; zero frames would be a run with nothing scored (error 0 mm).
     d.Int("frames", 1, 1, 10000000);
@@ -61,11 +67,8 @@ TopLevel ReadTopLevel(const Json& m, bool allow_grid) {
     s.Child("options");
     s.Finish();
   }
-  {
-    ConfigReader p(r.Child("prediction"));
-    p.Choice("type", "constant_position", PredictionTypes());
-    p.Finish();
-  }
+  CreatePrediction(r.Child("prediction"));  // its own validation: type and options
+  ReadRecoveryOptions(r.Child("recovery"));
   {
     ConfigReader o(r.Child("output"));
     o.String("dir", "");

@@ -1,0 +1,68 @@
+#include "mocap/prediction.h"
+
+#include <gtest/gtest.h>
+
+#include "mocap/skeleton.h"
+
+namespace mocap {
+namespace {
+
+std::unique_ptr<Prediction> Make(const Json& block) {
+  return CreatePrediction(ConfigNode(block, "/prediction"));
+}
+
+// Two frames tracked, 10 mm and 0.02 rad of motion per frame on every coordinate.
+struct History {
+  KinematicSkeleton model{BodyDimensions{}};
+  State x0 = model.DefaultPose(), x1 = x0;
+  History() {
+    for (int d = 0; d < x1.size(); ++d) {
+      x1[d] += model.dof_kinds()[d] == DofKind::kTranslation ? 10.0 : 0.02;
+    }
+  }
+  State PredictAfterBoth(const Json& block) const {
+    auto p = Make(block);
+    p->Reset(x0);
+    p->Update(x1);
+    return p->Predict(model);
+  }
+};
+
+TEST(Prediction, EachTypeExtrapolatesByItsOwnFactor) {
+  History h;
+  const State step = h.x1 - h.x0;
+  EXPECT_TRUE(h.PredictAfterBoth({{"type", "constant_position"}}).isApprox(h.x1));
+  EXPECT_TRUE(h.PredictAfterBoth({{"type", "constant_velocity"}}).isApprox(h.x1 + step));
+  EXPECT_TRUE(h.PredictAfterBoth({{"type", "damped_velocity"}}).isApprox(h.x1 + 0.5 * step));
+  EXPECT_TRUE(h.PredictAfterBoth({{"type", "damped_velocity"}, {"damping", 0.25}})
+                  .isApprox(h.x1 + 0.25 * step));
+  // Undamped, it is constant velocity bit for bit.
+  EXPECT_EQ(h.PredictAfterBoth({{"type", "damped_velocity"}, {"damping", 1.0}}),
+            h.PredictAfterBoth({{"type", "constant_velocity"}}));
+}
+
+TEST(Prediction, AfterResetTheFirstPredictionIsTheStart) {
+  History h;
+  auto p = Make({{"type", "damped_velocity"}});
+  p->Reset(h.x1);
+  EXPECT_TRUE(p->Predict(h.model).isApprox(h.x1));
+}
+
+TEST(Prediction, OptionsAreCheckedWithTheirPath) {
+  auto error = [](const Json& block) {
+    try {
+      Make(block);
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(error({{"type", "constant_velocity"}, {"damping", 0.5}}).find("/prediction/damping"),
+            std::string::npos);
+  EXPECT_NE(error({{"type", "damped_velocity"}, {"damping", 1.5}}).find("/prediction/damping"),
+            std::string::npos);
+  EXPECT_NE(error({{"type", "kalman"}}).find("/prediction/type"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace mocap
