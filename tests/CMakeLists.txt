@@ -28,6 +28,7 @@ mocap_add_test(integration_tests SOURCES
   registry_test.cc
   search_test.cc
   likelihood_test.cc
+  foreground_test.cc
   silhouette_test.cc
   likelihood_conformance_test.cc
   check_test.cc

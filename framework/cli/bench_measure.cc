@@ -186,6 +186,7 @@ Sequence LoadSequence(const Json& run, const PluginRegistry& registry, int frame
   s.range = ResolveFrames(run, *s.reader, frames);
   RequireGroundTruth(*s.reader);  // bench starts from the true pose of the first frame
   s.backgrounds = s.reader->Backgrounds();
+  s.masks = s.reader->Masks();
   for (int f = s.range.first; f < s.range.first + s.range.count; ++f) {
     s.images.push_back(s.reader->Images(f));
   }
@@ -202,7 +203,8 @@ Figures Measure(const PluginRegistry& registry, const Json& run, const Sequence&
   const BodyModel& model = tracker.model();
   const FrameRange& range = sequence.range;
   auto images = [&](int i) { return First(sequence.images[i], nc); };
-  tracker.StartSequence(First(seq.cameras(), nc), First(sequence.backgrounds, nc));
+  tracker.StartSequence(First(seq.cameras(), nc), First(sequence.backgrounds, nc),
+                        First(sequence.masks, nc));
   const State truth = seq.states()[range.first];
   const std::string truth_name = sequence.dir + "/ground_truth/states.csv";
   tracker.Start(truth, truth_name);

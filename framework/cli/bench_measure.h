@@ -24,6 +24,7 @@ struct Sequence {
   std::unique_ptr<SequenceReader> reader;
   FrameRange range;
   std::vector<cv::Mat> backgrounds;
+  std::vector<cv::Mat> masks;                // per camera, empty where the sequence has none
   std::vector<std::vector<cv::Mat>> images;  // range.count frames, every camera
 };
 // Makes the run's dataset if it is synthesized (as mocap run does) and reads at most `frames`

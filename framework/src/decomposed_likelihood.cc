@@ -24,6 +24,23 @@ void DecomposedLikelihood::PrepareSequence(const SequenceInput& sequence, const 
   model_ = &model;
   cameras_ = sequence.cameras;
   backgrounds_ = sequence.backgrounds;
+  if (!sequence.masks.empty() && sequence.masks.size() != sequence.cameras.size()) {
+    throw std::invalid_argument("PrepareSequence: " + std::to_string(sequence.masks.size()) +
+                                " masks for " + std::to_string(sequence.cameras.size()) +
+                                " cameras");
+  }
+  masks_ = sequence.masks;
+  masks_.resize(cameras_.size());
+  for (size_t c = 0; c < masks_.size(); ++c) {
+    const cv::Mat& m = masks_[c];
+    if (m.empty()) continue;
+    if (m.type() != CV_8UC1 || m.cols != cameras_[c].width || m.rows != cameras_[c].height) {
+      throw std::invalid_argument("PrepareSequence: the mask of camera " + std::to_string(c) +
+                                  " is not a CV_8UC1 image of the camera's size (" +
+                                  std::to_string(cameras_[c].width) + "x" +
+                                  std::to_string(cameras_[c].height) + ")");
+    }
+  }
   num_links_ = static_cast<int>(model.links().size());
 }
 
@@ -94,6 +111,29 @@ void RefuseDecompositionOptionsWhenNotDecomposing(const ConfigReader& reader, bo
                         "applies only to the decomposition (decompose: true)");
     }
   }
+}
+
+void ReadForegroundOptions(ConfigReader* reader, ForegroundOptions* options) {
+  ConfigReader& r = *reader;
+  options->threshold = r.Double("foreground_threshold", options->threshold, 1, 255);
+  const bool suppress = r.Choice("foreground_shadows", "keep", {"keep", "suppress"}) == "suppress";
+  options->shadows = suppress ? ShadowHandling::kSuppress : ShadowHandling::kKeep;
+  if (!suppress) {
+    for (const char* key : {"foreground_shadow_alpha_low", "foreground_highlight_alpha_high",
+                            "foreground_chroma_threshold"}) {
+      if (r.Has(key)) {
+        throw ConfigError(r.node().ChildPointer(key),
+                          "applies only with foreground_shadows: \"suppress\"");
+      }
+    }
+    return;
+  }
+  options->shadow_alpha_low =
+      r.Double("foreground_shadow_alpha_low", options->shadow_alpha_low, 0.01, 0.99);
+  options->highlight_alpha_high =
+      r.Double("foreground_highlight_alpha_high", options->highlight_alpha_high, 1, 10);
+  options->chroma_threshold =
+      r.Double("foreground_chroma_threshold", options->chroma_threshold, 0, 442);
 }
 
 }  // namespace mocap

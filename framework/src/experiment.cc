@@ -62,7 +62,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   const int first = range.first, count = range.count;
   RequireGroundTruth(seq);
   const State& init = seq.states()[first];
-  tracker.StartSequence(seq.cameras(), seq.Backgrounds());
+  tracker.StartSequence(seq.cameras(), seq.Backgrounds(), seq.Masks());
   tracker.Start(init, seq_dir + "/ground_truth/states.csv");
   const EndpointRegistration registration(model, init, seq.endpoints()[first]);
   const int overlays = m.value("output", Json::object()).value("overlays", 3);

@@ -215,17 +215,60 @@ void MaxAbsDiff(const cv::Mat& a, const cv::Mat& b, cv::Mat* out) {
   }
 }
 
+// Horprasert et al.'s test on the candidate pixels (mask != 0) of `image` against
+// `background` (ForegroundOptions): shadows and highlights are cleared from the mask.
+void SuppressShadows(const cv::Mat& image, const cv::Mat& background,
+                     const ForegroundOptions& options, cv::Mat* mask) {
+  const double alpha_low = options.shadow_alpha_low, alpha_high = options.highlight_alpha_high;
+  const double cd2_max = options.chroma_threshold * options.chroma_threshold;
+  for (int y = 0; y < mask->rows; ++y) {
+    uint8_t* m = mask->ptr<uint8_t>(y);
+    const uint8_t* pi = image.ptr<uint8_t>(y);
+    const uint8_t* pe = background.ptr<uint8_t>(y);
+    for (int x = 0; x < mask->cols; ++x) {
+      if (m[x] == 0) continue;
+      const double i0 = pi[3 * x], i1 = pi[3 * x + 1], i2 = pi[3 * x + 2];
+      const double e0 = pe[3 * x], e1 = pe[3 * x + 1], e2 = pe[3 * x + 2];
+      const double ee = e0 * e0 + e1 * e1 + e2 * e2;
+      if (ee < 3.0) continue;  // a black background pixel: no chromaticity to compare
+      const double alpha = (i0 * e0 + i1 * e1 + i2 * e2) / ee;
+      if (alpha < alpha_low || alpha > alpha_high) continue;
+      const double d0 = i0 - alpha * e0, d1 = i1 - alpha * e1, d2 = i2 - alpha * e2;
+      if (d0 * d0 + d1 * d1 + d2 * d2 <= cd2_max) m[x] = 0;  // shadow or highlight
+    }
+  }
+}
+
+void CheckIgnoreMask(const cv::Mat& ignore, const cv::Mat& image_bgr, const std::string& who) {
+  if (ignore.empty()) return;
+  if (ignore.type() != CV_8UC1) {
+    throw std::invalid_argument(who + ": the ignore mask must be CV_8UC1");
+  }
+  if (ignore.size() != image_bgr.size()) {
+    throw std::invalid_argument(who + ": ignore mask (" + SizeString(ignore) + ") and image (" +
+                                SizeString(image_bgr) + ") differ in size");
+  }
+}
+
+// mask = 0 where ignore != 0.
+void ClearIgnored(const cv::Mat& ignore, cv::Mat* mask) {
+  if (!ignore.empty()) mask->setTo(0, ignore);
+}
+
 }  // namespace
 
 cv::Mat ExtractForeground(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
-                          const ForegroundOptions& options) {
+                          const ForegroundOptions& options, const cv::Mat& ignore) {
   CheckForegroundInputs(image_bgr, background_bgr, "ExtractForeground");
-  return ForegroundExtractor().Extract(image_bgr, background_bgr, options);
+  CheckIgnoreMask(ignore, image_bgr, "ExtractForeground");
+  return ForegroundExtractor().Extract(image_bgr, background_bgr, options, nullptr, ignore);
 }
 
 cv::Mat ForegroundExtractor::Extract(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
-                                     const ForegroundOptions& options, FeatureWorkspace* work) {
+                                     const ForegroundOptions& options, FeatureWorkspace* work,
+                                     const cv::Mat& ignore) {
   CheckForegroundInputs(image_bgr, background_bgr, "ForegroundExtractor");
+  CheckIgnoreMask(ignore, image_bgr, "ForegroundExtractor");
   FeatureWorkspace local;
   FeatureWorkspace& w = work ? *work : local;
 
@@ -255,6 +298,12 @@ cv::Mat ForegroundExtractor::Extract(const cv::Mat& image_bgr, const cv::Mat& ba
   // Max over B, G, R: a change in any channel counts (chromatic changes at equal brightness).
   MaxAbsDiff(*image, *background, &w.max_diff);
   cv::threshold(w.max_diff, w.mask, options.threshold, 255, cv::THRESH_BINARY);
+  // Shadows and highlights are tested before the morphology, so that a shadow neither joins
+  // the person's component nor is closed onto it.
+  if (options.shadows == ShadowHandling::kSuppress) {
+    SuppressShadows(*image, *background, options, &w.mask);
+  }
+  ClearIgnored(ignore, &w.mask);
 
   // Opening removes specks smaller than the kernel, closing then fills small holes and gaps.
   if (options.open_radius > 0) {
@@ -263,6 +312,7 @@ cv::Mat ForegroundExtractor::Extract(const cv::Mat& image_bgr, const cv::Mat& ba
   if (options.close_radius > 0) {
     cv::morphologyEx(w.mask, w.mask, cv::MORPH_CLOSE, EllipseKernel(options.close_radius));
   }
+  ClearIgnored(ignore, &w.mask);  // the closing may have grown into an ignored region
 
   // Keep only components comparable to the largest one (the person, possibly split in parts);
   // small blobs from shadows or moving background are dropped. Every component lies in the
@@ -638,10 +688,11 @@ class CameraFeatureExtractors::Borrowed {
 
 cv::Mat CameraFeatureExtractors::Foreground(int camera_index, const cv::Mat& image_bgr,
                                             const cv::Mat& background_bgr,
-                                            const ForegroundOptions& options) {
+                                            const ForegroundOptions& options,
+                                            const cv::Mat& ignore) {
   Camera& c = camera(camera_index);
   const Borrowed work(this);
-  return c.foreground.Extract(image_bgr, background_bgr, options, work.get());
+  return c.foreground.Extract(image_bgr, background_bgr, options, work.get(), ignore);
 }
 
 std::vector<Fragment> CameraFeatureExtractors::EdgeFragments(const cv::Mat& image_bgr,

@@ -21,6 +21,10 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
+cv::Mat EllipseKernelForTest(int radius) {
+  return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1));
+}
+
 // Circular distance between orientation channels (orientation is mod pi, so Q-1 and 0 touch).
 int CircDist(int a, int b, int q_count) {
   const int d = std::abs(a - b) % q_count;
@@ -1033,6 +1037,163 @@ TEST(ExtractEdgeFragmentsTest, ValidatesInputsAndHandlesImageBorder) {
 
 namespace mocap {
 namespace {
+
+// A floor scene for the shadow tests: a background of patches in several colours (a floor is
+// not grey), sensor noise of `sigma` grey levels on both images. `image` gets a cast shadow,
+// the background darkened by `factor` with its chromaticity kept, in `shadow` (CV_8U, 255).
+struct ShadowScene {
+  cv::Mat background, image, shadow;
+};
+
+cv::Mat AddNoise(const cv::Mat& bgr, double sigma, cv::RNG* rng) {
+  cv::Mat f, noise(bgr.size(), CV_32FC3), out;
+  bgr.convertTo(f, CV_32FC3);
+  rng->fill(noise, cv::RNG::NORMAL, cv::Scalar::all(0), cv::Scalar::all(sigma));
+  f += noise;
+  f.convertTo(out, CV_8UC3);
+  return out;
+}
+
+ShadowScene MakeShadowScene(double factor, double sigma, uint64_t seed) {
+  const int width = 240, height = 180;
+  cv::RNG rng(seed);
+  cv::Mat clean(height, width, CV_8UC3);
+  const cv::Scalar colours[] = {{90, 120, 150}, {140, 140, 135}, {60, 110, 90}, {170, 150, 200}};
+  for (int by = 0; by < height; by += 30) {
+    for (int bx = 0; bx < width; bx += 40) {
+      cv::rectangle(clean, cv::Rect(bx, by, 40, 30), colours[(bx / 40 + by / 30) % 4], cv::FILLED);
+    }
+  }
+  ShadowScene s;
+  s.shadow = cv::Mat::zeros(height, width, CV_8U);
+  cv::ellipse(s.shadow, cv::Point(150, 130), cv::Size(70, 25), 10, 0, 360, cv::Scalar(255),
+              cv::FILLED);
+  cv::Mat shadowed = clean.clone();
+  cv::Mat darker;
+  clean.convertTo(darker, CV_8UC3, factor);  // the same colour, only darker
+  darker.copyTo(shadowed, s.shadow);
+  s.background = AddNoise(clean, sigma, &rng);
+  s.image = AddNoise(shadowed, sigma, &rng);
+  return s;
+}
+
+// The acceptance test of issue 12: a shadow cast on the floor is not foreground.
+TEST(ExtractForegroundTest, SuppressedShadowOnTheFloorIsNotForeground) {
+  for (const double factor : {0.55, 0.6, 0.7}) {
+    const ShadowScene s = MakeShadowScene(factor, 4.0, 7);
+    ForegroundOptions options;
+    ASSERT_EQ(options.shadows, ShadowHandling::kKeep);  // the paper's behaviour by default
+    const int area = cv::countNonZero(s.shadow);
+    // Kept, most of the shadow passes the threshold (so the test can see the difference) ...
+    EXPECT_GT(cv::countNonZero(ExtractForeground(s.image, s.background, options) & s.shadow),
+              area / 2)
+        << factor;
+    // ... suppressed, none of it.
+    options.shadows = ShadowHandling::kSuppress;
+    EXPECT_EQ(cv::countNonZero(ExtractForeground(s.image, s.background, options)), 0) << factor;
+  }
+}
+
+// Darker than the floor is not enough to be a shadow: darker than shadow_alpha_low, or of
+// another chromaticity, stays foreground; brighter with the same chromaticity is a highlight.
+TEST(ExtractForegroundTest, ShadowTestKeepsOtherColoursAndDropsHighlights) {
+  ShadowScene s = MakeShadowScene(0.6, 4.0, 11);
+  cv::Mat person = cv::Mat::zeros(s.image.size(), CV_8U);
+  // A person standing in their shadow: dark blue trousers, darker than every floor patch they
+  // cover (brightness distortion alpha 0.39-0.71, mostly inside the shadow range [0.5, 1)), so
+  // only the chromaticity tells them from a shadow.
+  const cv::Rect trousers(100, 40, 40, 100);
+  s.image(trousers).setTo(cv::Scalar(110, 60, 40));
+  person(trousers).setTo(255);
+  // Shoes far darker than any shadow (alpha < shadow_alpha_low), of the floor's colour.
+  const cv::Rect shoes(100, 140, 40, 12);
+  s.background(shoes).convertTo(s.image(shoes), CV_8UC3, 0.3);
+  person(shoes).setTo(255);
+  // A highlight: a lamp's reflection, the floor brighter by 25 %.
+  const cv::Rect highlight(10, 10, 50, 40);
+  s.background(highlight).convertTo(s.image(highlight), CV_8UC3, 1.25);
+
+  ForegroundOptions options;
+  options.shadows = ShadowHandling::kSuppress;
+  options.highlight_alpha_high = 1.3;
+  const cv::Mat mask = ExtractForeground(s.image, s.background, options);
+  cv::Mat eroded;  // the person without its 2 px rim (blurred into the floor)
+  cv::erode(person, eroded, EllipseKernelForTest(2));
+  EXPECT_EQ(cv::countNonZero(eroded & ~mask), 0);
+  cv::Mat near_person;  // the blur and the closing (radius 3) may join the person's rim
+  cv::dilate(person, near_person, EllipseKernelForTest(4));
+  EXPECT_EQ(cv::countNonZero(mask & s.shadow & ~near_person), 0);
+  EXPECT_EQ(cv::countNonZero(mask(highlight)), 0);
+  // Kept, the highlight and the shadow are foreground (the test can tell).
+  options.shadows = ShadowHandling::kKeep;
+  const cv::Mat kept = ExtractForeground(s.image, s.background, options);
+  EXPECT_GT(cv::countNonZero(kept(highlight)), highlight.area() / 2);
+  // A narrower brightness range makes the same highlight foreground again.
+  options.shadows = ShadowHandling::kSuppress;
+  options.highlight_alpha_high = 1.1;
+  EXPECT_GT(cv::countNonZero(ExtractForeground(s.image, s.background, options)(highlight)),
+            highlight.area() / 2);
+}
+
+// Static props: an object that is not in the background image (a chair brought in) is never
+// foreground where the ignore mask covers it, even beside the person, whose pixels stay.
+TEST(ExtractForegroundTest, IgnoredPixelsAreNeverForeground) {
+  cv::RNG rng(5);
+  cv::Mat background(150, 200, CV_8UC3, cv::Scalar(100, 110, 120));
+  background = AddNoise(background, 4.0, &rng);
+  cv::Mat image = AddNoise(cv::Mat(150, 200, CV_8UC3, cv::Scalar(100, 110, 120)), 4.0, &rng);
+  const cv::Rect person(60, 20, 40, 110), chair(101, 60, 60, 70);  // 1 px apart
+  image(person).setTo(cv::Scalar(30, 200, 230));
+  image(chair).setTo(cv::Scalar(200, 40, 40));
+  cv::Mat ignore = cv::Mat::zeros(150, 200, CV_8U);
+  ignore(chair).setTo(255);
+  for (const ShadowHandling shadows : {ShadowHandling::kKeep, ShadowHandling::kSuppress}) {
+    ForegroundOptions options;
+    options.shadows = shadows;
+    // Without the mask the chair is foreground (as large as the person, so not dropped).
+    EXPECT_GT(cv::countNonZero(ExtractForeground(image, background, options)(chair)),
+              chair.area() / 2);
+    const cv::Mat mask = ExtractForeground(image, background, options, ignore);
+    EXPECT_EQ(cv::countNonZero(mask & ignore), 0);  // not even the closing's bridge
+    EXPECT_GT(cv::countNonZero(mask(person)), person.area() * 95 / 100);
+    // ForegroundExtractor and CameraFeatureExtractors take the same mask.
+    ForegroundExtractor extractor;
+    EXPECT_EQ(cv::norm(extractor.Extract(image, background, options, nullptr, ignore), mask,
+                       cv::NORM_INF),
+              0.0);
+    CameraFeatureExtractors features;
+    EXPECT_EQ(
+        cv::norm(features.Foreground(0, image, background, options, ignore), mask, cv::NORM_INF),
+        0.0);
+  }
+  // A mask of another size or type is an error that says so.
+  const ForegroundOptions options;
+  try {
+    ExtractForeground(image, background, options, cv::Mat::zeros(150, 199, CV_8U));
+    ADD_FAILURE() << "no error for a 199x150 mask";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("199x150"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(ExtractForeground(image, background, options, cv::Mat::zeros(150, 200, CV_32F)),
+               std::invalid_argument);
+}
+
+// Sensor noise alone leaves no speckle: at sigma 16 grey levels on both images (4x the
+// synthesizer's default), the blur, the opening and the area filter leave 0 foreground pixels
+// with and without the shadow test; without all three the test sees the speckle.
+TEST(ExtractForegroundTest, SensorNoiseLeavesNoSpeckle) {
+  const ShadowScene s = MakeShadowScene(1.0, 16.0, 3);  // factor 1: no shadow
+  for (const ShadowHandling shadows : {ShadowHandling::kKeep, ShadowHandling::kSuppress}) {
+    ForegroundOptions options;
+    options.shadows = shadows;
+    EXPECT_EQ(cv::countNonZero(ExtractForeground(s.image, s.background, options)), 0);
+  }
+  ForegroundOptions raw;
+  raw.blur_sigma = 0;
+  raw.open_radius = 0;
+  raw.min_area_fraction = 0;
+  EXPECT_GT(cv::countNonZero(ExtractForeground(s.image, s.background, raw)), 100);
+}
 
 // Regression: the blur used to write into the caller's images through a shared cv::Mat header.
 TEST(ExtractForeground, LeavesItsInputsUntouched) {

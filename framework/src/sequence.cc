@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <limits>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <set>
 #include <stdexcept>
 #include <utility>
@@ -39,6 +40,9 @@ std::string CalPath(const std::string& dir, const std::string& camera) {
 }
 std::string BackgroundPath(const std::string& dir, const std::string& camera) {
   return Join(dir, "background", camera + ".png");
+}
+std::string MaskPath(const std::string& dir, const std::string& camera) {
+  return Join(dir, "masks", camera + ".png");
 }
 std::string EndpointsPath(const std::string& dir) {
   return Join(dir, "ground_truth", "endpoints.csv");
@@ -467,6 +471,31 @@ cv::Mat SequenceReader::Background(int camera) const {
                    "background, camera " + name);
 }
 
+cv::Mat SequenceReader::Mask(int camera) const {
+  if (camera < 0 || camera >= static_cast<int>(cameras_.size())) {
+    Fail(dir_, "camera index " + std::to_string(camera) + " out of range [0, " +
+                   std::to_string(cameras_.size()) + ")");
+  }
+  const std::string& name = header_.camera_names[camera];
+  const std::string path = MaskPath(dir_, name);
+  if (!Exists(path)) return cv::Mat();
+  cv::Mat grey;
+  try {
+    grey = cv::imread(path, cv::IMREAD_GRAYSCALE);
+  } catch (const cv::Exception& e) {
+    Fail(path, "cannot read mask (camera " + name + "): " + e.what());
+  }
+  if (grey.empty()) Fail(path, "cannot read mask (camera " + name + ")");
+  if (grey.cols != header_.width || grey.rows != header_.height) {
+    Fail(path, "mask is " + std::to_string(grey.cols) + "x" + std::to_string(grey.rows) +
+                   ", sequence.json says " + std::to_string(header_.width) + "x" +
+                   std::to_string(header_.height) + " (camera " + name + ")");
+  }
+  cv::Mat mask;
+  cv::threshold(grey, mask, 127, 255, cv::THRESH_BINARY);
+  return mask;
+}
+
 std::vector<cv::Mat> SequenceReader::Images(int frame) const {
   std::vector<cv::Mat> images;
   for (size_t c = 0; c < cameras_.size(); ++c) images.push_back(Image(frame, static_cast<int>(c)));
@@ -478,6 +507,12 @@ std::vector<cv::Mat> SequenceReader::Backgrounds() const {
   for (size_t c = 0; c < cameras_.size(); ++c)
     backgrounds.push_back(Background(static_cast<int>(c)));
   return backgrounds;
+}
+
+std::vector<cv::Mat> SequenceReader::Masks() const {
+  std::vector<cv::Mat> masks;
+  for (size_t c = 0; c < cameras_.size(); ++c) masks.push_back(Mask(static_cast<int>(c)));
+  return masks;
 }
 
 // ---- SequenceWriter -------------------------------------------------------------------------

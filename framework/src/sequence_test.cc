@@ -318,6 +318,38 @@ TEST_F(SequenceTest, ImageOfWrongSizeIsRejected) {
   ExpectErrorContaining([&] { reader.Image(0, 0); }, {path, "34x24", "frame 0"});
 }
 
+// masks/<camera>.png is optional: absent, Mask is empty; present, it is 0/255 (>= 128 is
+// ignored); of the wrong size, an error naming the file and the camera.
+TEST_F(SequenceTest, MasksAreOptionalBinaryAndOfTheImageSize) {
+  WriteAll();
+  {
+    const SequenceReader reader(dir_);
+    EXPECT_TRUE(reader.Mask(0).empty());
+    ASSERT_EQ(reader.Masks().size(), 2u);
+    EXPECT_TRUE(reader.Masks()[1].empty());
+  }
+  fs::create_directories(Path("masks"));
+  cv::Mat grey(kHeight, kWidth, CV_8U, cv::Scalar(0));
+  grey(cv::Rect(0, 0, 5, 4)).setTo(255);
+  grey(cv::Rect(10, 10, 3, 3)).setTo(200);  // anti-aliased edges of a painted mask
+  grey(cv::Rect(20, 10, 3, 3)).setTo(100);
+  ASSERT_TRUE(cv::imwrite(Path("masks/C2.png"), grey));
+  {
+    const SequenceReader reader(dir_);
+    EXPECT_TRUE(reader.Mask(0).empty());
+    const cv::Mat m = reader.Mask(1);
+    ASSERT_EQ(m.type(), CV_8UC1);
+    ASSERT_EQ(m.size(), cv::Size(kWidth, kHeight));
+    EXPECT_EQ(cv::countNonZero(m), 5 * 4 + 3 * 3);
+    EXPECT_EQ(cv::countNonZero(m == 255), 5 * 4 + 3 * 3);
+  }
+  const std::string path = Path("masks/C1.png");
+  ASSERT_TRUE(cv::imwrite(path, cv::Mat(kHeight + 1, kWidth, CV_8U, cv::Scalar(255))));
+  const SequenceReader reader(dir_);
+  ExpectErrorContaining([&] { reader.Mask(0); }, {path, "mask", "camera C1"});
+  ExpectErrorContaining([&] { reader.Masks(); }, {path});
+}
+
 TEST_F(SequenceTest, ImageIndexOutOfRangeThrows) {
   WriteAll();
   const SequenceReader reader(dir_);

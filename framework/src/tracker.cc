@@ -66,13 +66,15 @@ Tracker::Tracker(const PluginRegistry& registry, const Json& run, const Json& mo
 Tracker::~Tracker() = default;
 
 void Tracker::StartSequence(const std::vector<Camera>& cameras,
-                            const std::vector<cv::Mat>& backgrounds) {
+                            const std::vector<cv::Mat>& backgrounds,
+                            const std::vector<cv::Mat>& masks) {
   if (cameras.empty() || cameras.size() != backgrounds.size()) {
     throw std::runtime_error("a sequence needs at least one camera and one background per camera");
   }
   SequenceInput input;
   input.cameras = cameras;
   input.backgrounds = backgrounds;
+  input.masks = masks;
   likelihood_->PrepareSequence(input, *model_);
   context_->SetCameras(cameras);
   num_cameras_ = static_cast<int>(cameras.size());

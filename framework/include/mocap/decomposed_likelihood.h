@@ -68,6 +68,8 @@ class DecomposedLikelihood : public Likelihood {
   const BodyModel& model() const { return *model_; }
   const std::vector<Camera>& cameras() const { return cameras_; }
   const cv::Mat& background(int c) const { return backgrounds_[c]; }
+  // Camera c's ignore mask (SequenceInput::masks; empty: none), for ExtractForeground.
+  const cv::Mat& mask(int c) const { return masks_[c]; }
   int num_links() const { return num_links_; }
   bool decompose() const { return decompose_; }
   // Camera c's edge prior of the prepared frame (empty when not decomposing).
@@ -81,6 +83,7 @@ class DecomposedLikelihood : public Likelihood {
   const BodyModel* model_ = nullptr;
   std::vector<Camera> cameras_;
   std::vector<cv::Mat> backgrounds_;
+  std::vector<cv::Mat> masks_;  // one per camera, empty where the sequence has none
   int num_links_ = 0;
   std::vector<EdgePrior> priors_;  // per camera
   Eigen::MatrixXd camera_weight_;  // L x C: P(c|l)
@@ -91,5 +94,23 @@ class DecomposedLikelihood : public Likelihood {
 // "camera_weights", Eq. 5) are errors with decompose: false, not silent no-ops. Call before
 // ConfigReader::Finish.
 void RefuseDecompositionOptionsWhenNotDecomposing(const ConfigReader& reader, bool decompose);
+
+// The background subtraction keys both likelihood plugins share, into `options` (whose values
+// are the defaults):
+//   foreground_threshold (30)             ForegroundOptions::threshold, 1..255
+//   foreground_shadows ("keep")           "keep" or "suppress" (ForegroundOptions::shadows)
+//   foreground_shadow_alpha_low (0.5)     the darkest shadow, (0, 1)
+//   foreground_highlight_alpha_high (1.2) the brightest highlight, [1, 10]
+//   foreground_chroma_threshold (8)       grey levels, the largest chromaticity distortion
+// The last three with "keep" are errors, not silent no-ops.
+void ReadForegroundOptions(ConfigReader* reader, ForegroundOptions* options);
+
+// The help lines of these keys, for a plugin's options_help.
+#define MOCAP_FOREGROUND_OPTIONS_HELP                                                        \
+  "foreground_threshold (30): background subtraction threshold (max over B, G, R, 0..255)\n" \
+  "foreground_shadows (\"keep\"): \"suppress\" drops shadows and highlights (Horprasert)\n"  \
+  "foreground_shadow_alpha_low (0.5), foreground_highlight_alpha_high (1.2): brightness\n"   \
+  "  ratio range of a shadow / highlight to the background\n"                                \
+  "foreground_chroma_threshold (8): grey levels, the largest colour change of a shadow"
 
 }  // namespace mocap

@@ -16,6 +16,9 @@ namespace mocap {
 struct SequenceInput {
   std::vector<Camera> cameras;
   std::vector<cv::Mat> backgrounds;  // 8-bit BGR, one per camera: the empty scene
+  // Ignore masks (static props): empty, or one per camera, each empty (none) or CV_8U of the
+  // camera's size, nonzero where the foreground is always 0 (ExtractForeground's `ignore`).
+  std::vector<cv::Mat> masks;
 };
 
 // One frame of a multi-view sequence as the likelihood sees it.

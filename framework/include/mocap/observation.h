@@ -28,19 +28,45 @@ inline double FragmentDistance(const Fragment& p, const Fragment& q, double lamb
   return std::sqrt(dx * dx + dy * dy) + lambda * OrientationDistance(p.theta, q.theta);
 }
 
+// What background subtraction does with cast shadows and highlights.
+enum class ShadowHandling {
+  kKeep,      // every pixel that passes the difference threshold is foreground (the paper's)
+  kSuppress,  // shadows and highlights (below) are background
+};
+
 struct ForegroundOptions {
   double threshold = 30.0;          // colour difference (max over BGR channels, 0..255) that counts
   int open_radius = 1;              // px, morphological opening removes speckle noise
   int close_radius = 3;             // px, closing fills small holes
   double min_area_fraction = 0.05;  // keep components of at least this fraction of the largest
   double blur_sigma = 1.0;          // px, Gaussian blur of both images before differencing
+
+  // Shadow and highlight test of Horprasert, Harwood and Davis (1999), on the pixels that pass
+  // the threshold. With E the background's colour and I the image's (both blurred, BGR vectors):
+  //   brightness distortion     alpha = argmin_a |I - a E|^2 = (I . E) / (E . E)
+  //   chromaticity distortion   CD    = |I - alpha E|   (grey levels)
+  // a pixel is a shadow when shadow_alpha_low <= alpha < 1 and CD <= chroma_threshold, and a
+  // highlight when 1 <= alpha <= highlight_alpha_high and CD <= chroma_threshold: the same
+  // colour, only darker or brighter. Anything else that passes the threshold stays foreground.
+  // Horprasert et al. normalise each channel by its per-pixel variability over many background
+  // frames; a sequence has one background image, so the noise scale is one global number,
+  // which chroma_threshold carries (sensor noise is additive, so a fixed number of grey levels
+  // fits dark and bright pixels alike). A background pixel darker than 1 grey level in every
+  // channel has no chromaticity and is never a shadow.
+  ShadowHandling shadows = ShadowHandling::kKeep;
+  double shadow_alpha_low = 0.5;      // the darkest shadow, as a fraction of the background
+  double highlight_alpha_high = 1.2;  // the brightest highlight, as a multiple of it
+  double chroma_threshold = 8.0;      // grey levels: the largest CD of a shadow or highlight
 };
 
-// Background subtraction: |image - background| > threshold, then opening, closing and keeping the
-// largest connected components. Both inputs are 8-bit BGR of the same size; the result is CV_8U
-// with 255 on the foreground.
+// Background subtraction: |image - background| > threshold, without the shadows and highlights
+// (ShadowHandling::kSuppress) and the ignored pixels, then opening, closing and keeping the
+// largest connected components. Both inputs are 8-bit BGR of the same size; `ignore`, if not
+// empty, is CV_8U of that size, nonzero where the result must be 0 (static props, regions that
+// are never the person), applied before the morphology and again after the closing. The result
+// is CV_8U with 255 on the foreground.
 cv::Mat ExtractForeground(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
-                          const ForegroundOptions& options);
+                          const ForegroundOptions& options, const cv::Mat& ignore = cv::Mat());
 
 // Working images of ExtractForeground and ExtractEdgeFragments. Passed to them and kept, a
 // frame reuses the previous one's memory instead of fresh pages (a page fault each, ~4 us on a
@@ -60,10 +86,11 @@ struct FeatureWorkspace {
 // overlap.
 class ForegroundExtractor {
  public:
-  // = ExtractForeground(image_bgr, background_bgr, options), with the same checks; `work`, if
-  // given, holds the working images.
+  // = ExtractForeground(image_bgr, background_bgr, options, ignore), with the same checks;
+  // `work`, if given, holds the working images.
   cv::Mat Extract(const cv::Mat& image_bgr, const cv::Mat& background_bgr,
-                  const ForegroundOptions& options, FeatureWorkspace* work = nullptr);
+                  const ForegroundOptions& options, FeatureWorkspace* work = nullptr,
+                  const cv::Mat& ignore = cv::Mat());
 
  private:
   cv::Mat background_;           // a copy of the last background that was blurred
@@ -176,8 +203,9 @@ class DirectionalDistanceTransform {
 // Calls for one camera must not overlap.
 class CameraFeatureExtractors {
  public:
+  // `ignore`: as ExtractForeground's (empty: none).
   cv::Mat Foreground(int camera, const cv::Mat& image_bgr, const cv::Mat& background_bgr,
-                     const ForegroundOptions& options);
+                     const ForegroundOptions& options, const cv::Mat& ignore = cv::Mat());
   std::vector<Fragment> EdgeFragments(const cv::Mat& image_bgr, const cv::Mat& foreground,
                                       const EdgeOptions& options);
   DirectionalDistanceTransform DistanceTransform(int camera, const std::vector<Fragment>& fragments,

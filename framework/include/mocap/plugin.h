@@ -24,7 +24,9 @@
 //    layout and its inline Lookup (a plugin built against 2 would read the old layout).
 // 4: ObservationView::distance_transform (so observation.h now crosses the boundary too);
 //    SearchContext's cameras and residual-evaluation counter.
-#define MOCAP_PLUGIN_ABI_VERSION 4
+// 5: SequenceInput::masks (per-camera ignore masks) and DecomposedLikelihood's copy of them;
+//    ForegroundOptions' shadow fields (a plugin built against 4 passes the old layout).
+#define MOCAP_PLUGIN_ABI_VERSION 5
 
 #define MOCAP_EXPORT __attribute__((visibility("default")))
 

@@ -3,6 +3,8 @@
 //   SEQ/sequence.json                  header: fps, frame_count, cameras, model, image_format
 //   SEQ/calibration/<camera>.cal       HumanEva .cal (see camera.h)
 //   SEQ/background/<camera>.png        the empty scene as seen by the camera
+//   SEQ/masks/<camera>.png             optional: 255 where the scene is never the person
+//                                      (static props; 8-bit grey, the image size)
 //   SEQ/images/<camera>/<frame:05>.png frame images, frames numbered from 0
 //   SEQ/ground_truth/endpoints.csv     frame, then the 20 HumanEva endpoints x,y,z (mm)
 //   SEQ/ground_truth/states.csv        frame, then the generating model's state vector
@@ -54,9 +56,14 @@ class SequenceReader {
   // 8-bit BGR images; throw std::runtime_error naming the file and frame if unreadable.
   cv::Mat Image(int frame, int camera) const;
   cv::Mat Background(int camera) const;
-  // Every camera, in camera order: the images of one frame, the backgrounds.
+  // The camera's ignore mask, CV_8U with 255 where masks/<camera>.png is >= 128 and 0 elsewhere
+  // (ExtractForeground's `ignore`), or an empty Mat when the file is absent. Throws
+  // std::runtime_error naming the file if it is unreadable or not the image size.
+  cv::Mat Mask(int camera) const;
+  // Every camera, in camera order: the images of one frame, the backgrounds, the masks.
   std::vector<cv::Mat> Images(int frame) const;
   std::vector<cv::Mat> Backgrounds() const;
+  std::vector<cv::Mat> Masks() const;
   // Ground truth, frame_count entries (empty vectors when the files are absent).
   const std::vector<Endpoints>& endpoints() const { return endpoints_; }
   const std::vector<State>& states() const { return states_; }

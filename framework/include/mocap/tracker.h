@@ -53,8 +53,10 @@ class Tracker {
   // Evaluations per frame of all stages (known once the stages are configured).
   std::int64_t samples_per_frame() const { return samples_per_frame_; }
 
-  // What is constant over a sequence. Cameras and backgrounds are copied.
-  void StartSequence(const std::vector<Camera>& cameras, const std::vector<cv::Mat>& backgrounds);
+  // What is constant over a sequence. Cameras, backgrounds and masks are copied. `masks`: empty,
+  // or one ignore mask per camera (SequenceInput::masks; SequenceReader::Masks).
+  void StartSequence(const std::vector<Camera>& cameras, const std::vector<cv::Mat>& backgrounds,
+                     const std::vector<cv::Mat>& masks = {});
   // The pose the first frame is predicted from (e.g. the ground truth of the first frame).
   // Throws std::runtime_error when its size is not the model's state size; `what` names it.
   void Start(const State& initial, const std::string& what = "the initial state");

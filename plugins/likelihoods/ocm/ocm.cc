@@ -45,7 +45,7 @@ OcmOptions ReadOptions(const ConfigNode& node) {
   ConfigReader r(node);
   OcmOptions o;
   o.edges.appearance = r.Choice("edges", "SA", {"S", "SA"}) == "SA";
-  o.foreground.threshold = r.Double("foreground_threshold", o.foreground.threshold, 1, 255);
+  ReadForegroundOptions(&r, &o.foreground);
   o.edges.canny_low = r.Double("canny_low", o.edges.canny_low, 1, 1000);
   o.edges.canny_high = r.Double("canny_high", o.edges.canny_high, 1, 1000);
   o.edges.max_fragments = r.Int("max_fragments", o.edges.max_fragments, 10, 100000);
@@ -107,7 +107,7 @@ class OcmLikelihood final : public DecomposedLikelihood {
     View& v = views_[c];
     {
       profile::Scope scope("prepare/foreground");
-      v.foreground = features_.Foreground(c, image, background(c), options_.foreground);
+      v.foreground = features_.Foreground(c, image, background(c), options_.foreground, mask(c));
     }
     {
       profile::Scope scope("prepare/edges");
@@ -215,14 +215,14 @@ class OcmLikelihood final : public DecomposedLikelihood {
 }  // namespace
 }  // namespace mocap
 
-MOCAP_DEFINE_PLUGIN(
-    "likelihood", Likelihood, mocap::OcmLikelihood, "ocm",
-    "Oriented chamfer matching (Eq. 3) with per-link decomposition (Eqs. 4-10)",
-    "edges (\"SA\"): \"S\" silhouette edges only, \"SA\" silhouette + appearance\n"
-    "sigma_px (10): Geman-McClure scale\n"
-    "temperature (15): T of the edge prior, Eq. (9)\n"
-    "camera_weights (\"visibility\"): P(c|l) by Eq. (5), or \"uniform\"\n"
-    "decompose (true): compute per-link costs phi_l, Eqs. 6-7\n"
-    "orientations (60), lambda_step (0.5), truncation_px (30): directional DT\n"
-    "foreground_threshold (30), canny_low (40), canny_high (100), max_fragments (1000)\n"
-    "model_spacing_px (2), occlusion_test (true): model fragment synthesis")
+MOCAP_DEFINE_PLUGIN("likelihood", Likelihood, mocap::OcmLikelihood, "ocm",
+                    "Oriented chamfer matching (Eq. 3) with per-link decomposition (Eqs. 4-10)",
+                    "edges (\"SA\"): \"S\" silhouette edges only, \"SA\" silhouette + appearance\n"
+                    "sigma_px (10): Geman-McClure scale\n"
+                    "temperature (15): T of the edge prior, Eq. (9)\n"
+                    "camera_weights (\"visibility\"): P(c|l) by Eq. (5), or \"uniform\"\n"
+                    "decompose (true): compute per-link costs phi_l, Eqs. 6-7\n"
+                    "orientations (60), lambda_step (0.5), truncation_px (30): directional DT\n"
+                    "canny_low (40), canny_high (100), max_fragments (1000)\n"
+                    "model_spacing_px (2), occlusion_test (true): model fragment "
+                    "synthesis\n" MOCAP_FOREGROUND_OPTIONS_HELP)

@@ -79,7 +79,7 @@ SilhouetteOptions ReadOptions(const ConfigNode& node) {
   SilhouetteOptions o;
   o.edges.appearance = false;
   o.scale_down = r.Int("scale_down", o.scale_down, 1, 32);
-  o.foreground.threshold = r.Double("foreground_threshold", o.foreground.threshold, 1, 255);
+  ReadForegroundOptions(&r, &o.foreground);
   o.temperature = r.Double("temperature", o.temperature, 1e-6, 1e9);
   o.visibility_weights =
       r.Choice("camera_weights", "visibility", {"visibility", "uniform"}) == "visibility";
@@ -155,7 +155,7 @@ class SilhouetteLikelihood final : public DecomposedLikelihood {
     View& v = views_[c];
     {
       profile::Scope scope("prepare/foreground");
-      v.foreground = features_.Foreground(c, image, background(c), options_.foreground);
+      v.foreground = features_.Foreground(c, image, background(c), options_.foreground, mask(c));
     }
     {
       profile::Scope scope("prepare/edges");
@@ -335,11 +335,11 @@ class SilhouetteLikelihood final : public DecomposedLikelihood {
 }  // namespace
 }  // namespace mocap
 
-MOCAP_DEFINE_PLUGIN("likelihood", Likelihood, mocap::SilhouetteLikelihood, "silhouette",
-                    "Silhouette overlap (Deutscher & Reid / HumanEva baseline) with per-link "
-                    "decomposition (Eqs. 4-9 on foreground pixels)",
-                    "scale_down (4): resolution divisor of the foreground and the rendered mask\n"
-                    "temperature (8): T of the label prior, Eq. (9), full-resolution px\n"
-                    "camera_weights (\"visibility\"): P(c|l) by Eq. (5), or \"uniform\"\n"
-                    "decompose (true): compute per-link costs phi_l, Eqs. 6-7\n"
-                    "foreground_threshold (30): background subtraction threshold")
+MOCAP_DEFINE_PLUGIN(
+    "likelihood", Likelihood, mocap::SilhouetteLikelihood, "silhouette",
+    "Silhouette overlap (Deutscher & Reid / HumanEva baseline) with per-link "
+    "decomposition (Eqs. 4-9 on foreground pixels)",
+    "scale_down (4): resolution divisor of the foreground and the rendered mask\n"
+    "temperature (8): T of the label prior, Eq. (9), full-resolution px\n"
+    "camera_weights (\"visibility\"): P(c|l) by Eq. (5), or \"uniform\"\n"
+    "decompose (true): compute per-link costs phi_l, Eqs. 6-7\n" MOCAP_FOREGROUND_OPTIONS_HELP)
