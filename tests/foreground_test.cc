@@ -153,6 +153,14 @@ TEST_P(ForegroundOnSyntheticFrame, ShadowOptionsAreCheckedAndNamed) {
   const std::string e = ErrorOf({{"foreground_chroma_threshold", 6}});
   EXPECT_EQ(e.rfind("/likelihood/options/foreground_chroma_threshold", 0), 0u) << e;
   EXPECT_NE(e.find("suppress"), std::string::npos) << e;
+  // The defaults the help names are the defaults.
+  const std::vector<cv::Mat> a = Foregrounds({{"foreground_shadows", "suppress"}}, *shadowed_);
+  const std::vector<cv::Mat> b = Foregrounds({{"foreground_shadows", "suppress"},
+                                              {"foreground_shadow_alpha_low", 0.5},
+                                              {"foreground_highlight_alpha_high", 1.2},
+                                              {"foreground_chroma_threshold", 8}},
+                                             *shadowed_);
+  for (size_t c = 0; c < a.size(); ++c) EXPECT_EQ(cv::norm(a[c], b[c], cv::NORM_INF), 0.0) << c;
   EXPECT_EQ(ErrorOf({{"foreground_shadows", "suppress"}, {"foreground_shadow_alpha_low", 1.0}})
                 .rfind("/likelihood/options/foreground_shadow_alpha_low", 0),
             0u);

@@ -105,12 +105,14 @@ void RefuseDecompositionOptionsWhenNotDecomposing(const ConfigReader& reader, bo
 // The last three with "keep" are errors, not silent no-ops.
 void ReadForegroundOptions(ConfigReader* reader, ForegroundOptions* options);
 
-// The help lines of these keys, for a plugin's options_help.
-#define MOCAP_FOREGROUND_OPTIONS_HELP                                                        \
-  "foreground_threshold (30): background subtraction threshold (max over B, G, R, 0..255)\n" \
-  "foreground_shadows (\"keep\"): \"suppress\" drops shadows and highlights (Horprasert)\n"  \
-  "foreground_shadow_alpha_low (0.5), foreground_highlight_alpha_high (1.2): brightness\n"   \
-  "  ratio range of a shadow / highlight to the background\n"                                \
-  "foreground_chroma_threshold (8): grey levels, the largest colour change of a shadow"
+// The help lines of these keys, for a plugin's options_help. The thresholds are not written
+// "key (default)": the help's pairs are set one at a time (likelihood_conformance_test), and
+// they are errors without "suppress".
+#define MOCAP_FOREGROUND_OPTIONS_HELP                                                             \
+  "foreground_threshold (30): background subtraction, max over B, G, R of |image - background|\n" \
+  "foreground_shadows (\"keep\"): \"suppress\" makes shadows and highlights background, by\n"     \
+  "  Horprasert et al.'s test, with foreground_shadow_alpha_low = 0.5 and\n"                      \
+  "  foreground_highlight_alpha_high = 1.2, the brightness ratio range to the background,\n"      \
+  "  and foreground_chroma_threshold = 8 grey levels, the largest colour change"
 
 }  // namespace mocap
