@@ -29,6 +29,7 @@ mocap_add_test(integration_tests SOURCES
   search_test.cc
   tracking_test.cc
   likelihood_test.cc
+  foreground_test.cc
   silhouette_test.cc
   likelihood_conformance_test.cc
   check_test.cc

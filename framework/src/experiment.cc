@@ -64,7 +64,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   RequireGroundTruth(seq, false);
   std::string init_source;  // the true state, or (without states) IK of the true endpoints
   const State init = StartState(seq, model, first, &init_source);
-  tracker.StartSequence(seq.cameras(), seq.Backgrounds());
+  tracker.StartSequence(seq.cameras(), seq.Backgrounds(), seq.Masks());
   tracker.Start(init, init_source);
   const EndpointRegistration registration(model, init, seq.endpoints()[first]);
   const int overlays = m.value("output", Json::object()).value("overlays", 3);

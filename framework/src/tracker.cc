@@ -84,13 +84,15 @@ RecoveryOptions ReadRecoveryOptions(const ConfigNode& block) {
 Tracker::~Tracker() = default;
 
 void Tracker::StartSequence(const std::vector<Camera>& cameras,
-                            const std::vector<cv::Mat>& backgrounds) {
+                            const std::vector<cv::Mat>& backgrounds,
+                            const std::vector<cv::Mat>& masks) {
   if (cameras.empty() || cameras.size() != backgrounds.size()) {
     throw std::runtime_error("a sequence needs at least one camera and one background per camera");
   }
   SequenceInput input;
   input.cameras = cameras;
   input.backgrounds = backgrounds;
+  input.masks = masks;
   likelihood_->PrepareSequence(input, *model_);
   context_->SetCameras(cameras);
   num_cameras_ = static_cast<int>(cameras.size());

@@ -23,8 +23,12 @@
 // 3: DecomposedLikelihood::BeginPose (a new virtual function); DirectionalDistanceTransform's
 //    layout and its inline Lookup (a plugin built against 2 would read the old layout).
 // 4: ObservationView::distance_transform (so observation.h now crosses the boundary too);
-//    SearchContext's cameras and residual-evaluation counter.
-#define MOCAP_PLUGIN_ABI_VERSION 4
+//    SearchContext's cameras, prediction, recent motion, spread scale and residual-evaluation
+//    counter; LikelihoodCapabilities::distance_transforms and the new virtual
+//    Likelihood::provides_distance_transforms.
+// 5: SequenceInput::masks (per-camera ignore masks) and DecomposedLikelihood's copy of them;
+//    ForegroundOptions' shadow fields (a plugin built against 4 passes the old layout).
+#define MOCAP_PLUGIN_ABI_VERSION 5
 
 #define MOCAP_EXPORT __attribute__((visibility("default")))
 
