@@ -22,31 +22,6 @@ std::string Format(double value);
   throw std::runtime_error(path + ": " + what);
 }
 
-// Splits on any whitespace and parses every token as a finite double. strtod with a full-token
-// check (rather than iostream extraction) so that "1.5abc" is an error and not two tokens.
-std::vector<double> ParseNumbers(const std::string& path, const std::string& text) {
-  std::vector<double> numbers;
-  size_t i = 0;
-  while (i < text.size()) {
-    if (std::isspace(static_cast<unsigned char>(text[i]))) {
-      ++i;
-      continue;
-    }
-    size_t end = i;
-    while (end < text.size() && !std::isspace(static_cast<unsigned char>(text[end]))) ++end;
-    const std::string token = text.substr(i, end - i);
-    char* parse_end = nullptr;
-    const double value = std::strtod(token.c_str(), &parse_end);
-    if (parse_end != token.c_str() + token.size() || !std::isfinite(value)) {
-      Fail(path, "number " + std::to_string(numbers.size() + 1) + " is not a finite number: '" +
-                     token + "'");
-    }
-    numbers.push_back(value);
-    i = end;
-  }
-  return numbers;
-}
-
 std::string Show(const Eigen::Vector2d& v) { return Format(v.x()) + " " + Format(v.y()); }
 
 // What makes a calibration meaningless, or "" when it is sane. The bounds are generous: real

@@ -58,20 +58,6 @@ std::vector<std::string> SplitFields(const std::string& s, char sep) {
   return out;
 }
 
-std::vector<std::string> Lines(const std::string& text) {
-  std::vector<std::string> lines;
-  size_t start = 0;
-  while (start < text.size()) {
-    size_t end = text.find('\n', start);
-    if (end == std::string::npos) end = text.size();
-    std::string line = text.substr(start, end - start);
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    lines.push_back(line);
-    start = end + 1;
-  }
-  return lines;
-}
-
 // strtod over the whole token; false when it is not a number.
 bool ParseDouble(const std::string& token, double* value) {
   if (token.empty()) return false;
@@ -381,24 +367,11 @@ Version DetectVersion(const Trial& t) {
 // ---- sync ---------------------------------------------------------------------------------------
 
 StreamOffset ReadOfsFile(const std::string& path) {
-  const std::string text = ReadFile(path);
-  std::vector<double> v;
-  size_t i = 0;
-  while (i < text.size()) {
-    if (std::isspace(static_cast<unsigned char>(text[i]))) {
-      ++i;
-      continue;
+  const std::vector<double> v = ParseNumbers(path, ReadFile(path));
+  for (size_t k = 0; k < v.size(); ++k) {
+    if (std::abs(v[k]) > 1e9) {
+      Fail(path, "value " + std::to_string(k + 1) + " is out of range: " + std::to_string(v[k]));
     }
-    size_t end = i;
-    while (end < text.size() && !std::isspace(static_cast<unsigned char>(text[end]))) ++end;
-    double x;
-    const std::string token = text.substr(i, end - i);
-    if (!ParseDouble(token, &x) || !std::isfinite(x) || std::abs(x) > 1e9) {
-      Fail(path, "value " + std::to_string(v.size() + 1) + " is not a finite number: '" +
-                     token.substr(0, 40) + "'");
-    }
-    v.push_back(x);
-    i = end;
   }
   if (v.size() != 3) {
     Fail(path, "expected 3 numbers (IM_ST MC_ST MC_SC), got " + std::to_string(v.size()));
@@ -485,7 +458,7 @@ Mocap MocapFromC3d(const C3dData& c3d) {
 
 Subject ReadMpFile(const std::string& path) {
   std::vector<std::pair<std::string, double>> entries;
-  for (const std::string& line : Lines(ReadFile(path))) {
+  for (const std::string& line : SplitLines(ReadFile(path))) {
     const std::string l = Trim(line);
     if (l.empty() || l[0] != '$') continue;
     const size_t eq = l.find('=');
@@ -857,7 +830,7 @@ std::vector<Endpoints> ReadGroundTruthCsv(const std::string& path, int frame_cou
   Endpoints absent;
   absent.setConstant(kNan);
   std::vector<Endpoints> out(std::max(0, frame_count), absent);
-  const std::vector<std::string> lines = Lines(ReadFile(path));
+  const std::vector<std::string> lines = SplitLines(ReadFile(path));
   if (lines.empty() || SplitFields(lines[0], ',')[0] != "frame") {
     Fail(path, "line 1: expected a header starting with 'frame'");
   }

@@ -50,7 +50,7 @@ TEST(HumanEvaSync, OfsFilesParseAndRefuseWhatIsNotThreeNumbers) {
             }).find("c.ofs: expected 3 numbers (IM_ST MC_ST MC_SC), got 2"),
             std::string::npos);
   WriteFileAtomic(dir + "/d.ofs", "12 25 two\n");
-  EXPECT_NE(ErrorOf([&] { ReadOfsFile(dir + "/d.ofs"); }).find("d.ofs: value 3"),
+  EXPECT_NE(ErrorOf([&] { ReadOfsFile(dir + "/d.ofs"); }).find("d.ofs: number 3"),
             std::string::npos);
   WriteFileAtomic(dir + "/e.ofs", "12 25 0\n");
   EXPECT_NE(ErrorOf([&] { ReadOfsFile(dir + "/e.ofs"); }).find("MC_SC must be > 0"),

@@ -3,8 +3,11 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cctype>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -13,6 +16,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <system_error>
+#include <vector>
 
 namespace mocap {
 namespace {
@@ -136,6 +140,43 @@ std::string ReadFile(const std::string& path) {
   out << in.rdbuf();
   if (in.bad()) Fail(path, "cannot read");
   return out.str();
+}
+
+std::vector<std::string> SplitLines(const std::string& text) {
+  std::vector<std::string> lines;
+  size_t start = 0;
+  while (start < text.size()) {
+    size_t end = text.find('\n', start);
+    if (end == std::string::npos) end = text.size();
+    std::string line = text.substr(start, end - start);
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    lines.push_back(line);
+    start = end + 1;
+  }
+  return lines;
+}
+
+std::vector<double> ParseNumbers(const std::string& path, const std::string& text) {
+  std::vector<double> numbers;
+  size_t i = 0;
+  while (i < text.size()) {
+    if (std::isspace(static_cast<unsigned char>(text[i]))) {
+      ++i;
+      continue;
+    }
+    size_t end = i;
+    while (end < text.size() && !std::isspace(static_cast<unsigned char>(text[end]))) ++end;
+    const std::string token = text.substr(i, end - i);
+    char* parse_end = nullptr;
+    const double value = std::strtod(token.c_str(), &parse_end);
+    if (parse_end != token.c_str() + token.size() || !std::isfinite(value)) {
+      Fail(path, "number " + std::to_string(numbers.size() + 1) + " is not a finite number: '" +
+                     token + "'");
+    }
+    numbers.push_back(value);
+    i = end;
+  }
+  return numbers;
 }
 
 void LogLine(const std::string& line) {

@@ -198,17 +198,7 @@ struct CsvValueRule {
 // number of values (frame column excluded) every row must have.
 CsvTable ReadCsv(const std::string& path, int frame_count, int expected_values,
                  const CsvValueRule& rule) {
-  const std::string text = ReadFile(path);
-  std::vector<std::string> lines;
-  size_t start = 0;
-  while (start < text.size()) {
-    size_t end = text.find('\n', start);
-    if (end == std::string::npos) end = text.size();
-    std::string line = text.substr(start, end - start);
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    lines.push_back(line);
-    start = end + 1;
-  }
+  std::vector<std::string> lines = SplitLines(ReadFile(path));
   // Trailing blank lines (an editor's final newline) are harmless; blank lines inside are not.
   while (!lines.empty() && Trim(lines.back()).empty()) lines.pop_back();
   if (lines.empty()) Fail(path, "empty file, expected a header line");

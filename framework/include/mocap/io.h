@@ -3,6 +3,7 @@
 
 #include <functional>
 #include <string>
+#include <vector>
 
 namespace mocap {
 
@@ -19,5 +20,12 @@ void LogLine(const std::string& line);
 
 // Whole file as a string; throws std::runtime_error("PATH: cannot read") when missing.
 std::string ReadFile(const std::string& path);
+
+// The lines of `text` (split on '\n', a trailing '\r' removed; no entry after a final newline).
+std::vector<std::string> SplitLines(const std::string& text);
+// Every whitespace-separated token of `text` as a finite double. strtod with a full-token check
+// (rather than iostream extraction), so that "1.5abc" is an error and not two tokens. Throws
+// std::runtime_error "PATH: number K is not a finite number: 'TOKEN'" (K from 1).
+std::vector<double> ParseNumbers(const std::string& path, const std::string& text);
 
 }  // namespace mocap
