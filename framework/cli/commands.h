@@ -16,6 +16,8 @@ int Synth(const std::vector<std::string>& args);
 int Plugins(const std::vector<std::string>& args);
 int Report(const std::vector<std::string>& args);
 int Bench(const std::vector<std::string>& args);
+int Pose(const std::vector<std::string>& args);    // motion_out.cc
+int Export(const std::vector<std::string>& args);  // motion_out.cc
 
 // --plugin-dir and --threads, shared by the commands.
 struct CommonOptions {

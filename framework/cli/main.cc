@@ -25,6 +25,8 @@ const char* kUsage =
     "  synth [CONFIG]    write a synthetic multi-view sequence (--out DIR)\n"
     "  plugins           list the plugins found, with kind, file and options\n"
     "  report OUT        print the table of an experiment's results\n"
+    "  pose RUN|MANIFEST draw a result's frame or a given state over every view (--out DIR)\n"
+    "  export RESULT     write runs as BVH, joints CSV, TRC and an overlay video (--out DIR)\n"
     "  bench             time pose evaluation and tracking on a synthetic sequence\n"
     "  version           print the version, git commit and plugin ABI version (also --version)\n"
     "\n"
@@ -58,6 +60,8 @@ int main(int argc, char** argv) {
     if (command == "plugins") return mocap::cli::Plugins(args);
     if (command == "report") return mocap::cli::Report(args);
     if (command == "bench") return mocap::cli::Bench(args);
+    if (command == "pose") return mocap::cli::Pose(args);
+    if (command == "export") return mocap::cli::Export(args);
     std::cerr << "mocap: unknown command \"" << command << "\"\n\n" << kUsage;
     return 2;
   } catch (const po::error& e) {
