@@ -146,6 +146,7 @@ if(MOCAP_BUILD_TESTS)
     src/humaneva_test.cc
     src/ik_test.cc
     src/metric_test.cc
+    src/motion_export_test.cc
     src/observation_test.cc
     src/particles_test.cc
     src/plot_test.cc
