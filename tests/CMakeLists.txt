@@ -37,6 +37,7 @@ mocap_add_test(integration_tests SOURCES
   humaneva_run_test.cc
   nothing_lost_test.cc
   report_test.cc
+  motion_out_test.cc
   LIBS ${CMAKE_DL_LIBS}
   opencv_videoio)  # humaneva_run_test writes a HumanEva-I .avi
 add_dependencies(integration_tests mocap_plugins ${MOCAP_FIXTURES} mocap)

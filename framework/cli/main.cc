@@ -1,4 +1,4 @@
-// The `mocap` command: run, check, synth, plugins, report, bench, version.
+// The `mocap` command: run, check, synth, plugins, report, bench, pose, export, version.
 #include <tbb/global_control.h>
 
 #include <boost/program_options.hpp>

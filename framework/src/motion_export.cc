@@ -331,12 +331,14 @@ cv::Mat DrawModel(const cv::Mat& image, const Camera& camera, const BodyModel& m
       cv::line(img, a, b, LinkColour(model.EndpointLink(2 * s)), 2, cv::LINE_AA);
     }
   }
+  // Outlines first, then the disks: a neighbour's outline never covers a joint's centre.
+  std::vector<cv::Point> joints;
   for (const auto& p : VirtualJoints(e)) {
     cv::Point uv;
-    if (!project(p, &uv)) continue;
-    cv::circle(img, uv, 5, cv::Scalar(0, 0, 0), 1, cv::LINE_8);
-    cv::circle(img, uv, 4, kJointMarkerColour, cv::FILLED, cv::LINE_8);
+    if (project(p, &uv)) joints.push_back(uv);
   }
+  for (const auto& uv : joints) cv::circle(img, uv, 5, cv::Scalar(0, 0, 0), 1, cv::LINE_8);
+  for (const auto& uv : joints) cv::circle(img, uv, 4, kJointMarkerColour, cv::FILLED, cv::LINE_8);
   if (!label.empty()) {
     cv::putText(img, label, {8, 20}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {255, 255, 255}, 2);
   }
