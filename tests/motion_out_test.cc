@@ -172,6 +172,31 @@ TEST_F(MotionOut, ExportedBvhCsvTrcAndVideoHoldTheTrackedMotion) {
   EXPECT_EQ(files, 4);
 }
 
+TEST_F(MotionOut, AnUnreadableFrameNamesItAndLeavesNoVideo) {
+  const std::string run = Run();
+  const std::string out = testing::FreshDir("motion_out_export_broken");
+  // The same run over a copy of its sequence where one camera's picture of frame 1 is not an
+  // image (a missing one is refused when the sequence opens, before anything is written).
+  const std::string seq = out + "/seq";
+  fs::copy(kRoot + "_walk", seq, fs::copy_options::recursive);
+  const std::string missing = SequenceWriter::ImagePath(seq, "C2", 1, "png");
+  WriteFileAtomic(missing, "not a PNG");
+  Json record = Json::parse(ReadFile(run + "/run.json"));
+  record["sequence"] = seq;
+  fs::create_directories(out + "/run");
+  WriteFileAtomic(out + "/run/run.json", record.dump(2));
+  fs::copy_file(run + "/frames.jsonl", out + "/run/frames.jsonl");
+  EXPECT_EQ(testing::Shell(
+                kMocap + " export " + out + "/run --formats video --out " + out + "/x" + kPlugins,
+                out + "/log"),
+            1);
+  const std::string log = Log(out);
+  EXPECT_NE(log.find(out + "/x/tiny_overlay.avi"), std::string::npos) << log;
+  EXPECT_NE(log.find(missing), std::string::npos) << log;
+  // Neither the video nor its temporary.
+  EXPECT_TRUE(!fs::exists(out + "/x") || fs::is_empty(out + "/x"));
+}
+
 TEST_F(MotionOut, ExportOfAResultsFolderTakesEveryRunAndFormatsChoose) {
   const std::string run = Run();
   const std::string out = testing::FreshDir("motion_out_export_folder");
