@@ -56,16 +56,7 @@ Fixture Data(const std::string& name) {
     h.name = "ours";
     // The HumanEva reader measures the subject from its ground truth; so does this copy.
     const BodyDimensions dims = FitDimensions(d.expected, BodyDimensions());
-    h.extra["subject_dimensions"] = {{"torso_length", dims.torso_length},
-                                     {"head_length", dims.head_length},
-                                     {"shoulder_half_width", dims.shoulder_half_width},
-                                     {"shoulder_height", dims.shoulder_height},
-                                     {"hip_half_width", dims.hip_half_width},
-                                     {"hip_drop", dims.hip_drop},
-                                     {"upper_arm_length", dims.upper_arm_length},
-                                     {"lower_arm_length", dims.lower_arm_length},
-                                     {"upper_leg_length", dims.upper_leg_length},
-                                     {"lower_leg_length", dims.lower_leg_length}};
+    h.extra["subject_dimensions"] = dims.MeasuredToJson();
     SequenceWriter w(d.ours, h, synth.cameras());
     for (int c = 0; c < 4; ++c) {
       w.WriteBackground(c, synth.Background(c));

@@ -1153,16 +1153,7 @@ SequenceReader OpenSequence(const Options& o) {
     if (!complete.empty()) {
       // The median over the trial's complete frames; foot_length and ankles stay the model's.
       const BodyDimensions d = FitDimensions(complete, BodyDimensions());
-      h.extra["subject_dimensions"] = {{"torso_length", d.torso_length},
-                                       {"head_length", d.head_length},
-                                       {"shoulder_half_width", d.shoulder_half_width},
-                                       {"shoulder_height", d.shoulder_height},
-                                       {"hip_half_width", d.hip_half_width},
-                                       {"hip_drop", d.hip_drop},
-                                       {"upper_arm_length", d.upper_arm_length},
-                                       {"lower_arm_length", d.lower_arm_length},
-                                       {"upper_leg_length", d.upper_leg_length},
-                                       {"lower_leg_length", d.lower_leg_length}};
+      h.extra["subject_dimensions"] = d.MeasuredToJson();
     }
   }
   auto source = std::make_shared<Source>(images, image_offsets, backgrounds, width, height);

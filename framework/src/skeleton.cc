@@ -24,6 +24,19 @@ void BodyDimensions::Read(ConfigReader* r) {
   ankles = r->Bool("ankles", ankles);
 }
 
+Json BodyDimensions::MeasuredToJson() const {
+  return {{"torso_length", torso_length},
+          {"head_length", head_length},
+          {"shoulder_half_width", shoulder_half_width},
+          {"shoulder_height", shoulder_height},
+          {"hip_half_width", hip_half_width},
+          {"hip_drop", hip_drop},
+          {"upper_arm_length", upper_arm_length},
+          {"lower_arm_length", lower_arm_length},
+          {"upper_leg_length", upper_leg_length},
+          {"lower_leg_length", lower_leg_length}};
+}
+
 SkeletonBodyModel::SkeletonBodyModel(const BodyDimensions& d) : dims_(d) {
   struct Def {
     const char* name;

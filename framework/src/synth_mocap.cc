@@ -308,18 +308,9 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options,
   double rms_mean = 0;
   for (double v : rms) rms_mean += v / rms.size();
   nlohmann::json extra = SynthOptionsToJson(options);
-  extra["subject_dimensions"] = {{"torso_length", dims.torso_length},
-                                 {"head_length", dims.head_length},
-                                 {"shoulder_half_width", dims.shoulder_half_width},
-                                 {"shoulder_height", dims.shoulder_height},
-                                 {"hip_half_width", dims.hip_half_width},
-                                 {"hip_drop", dims.hip_drop},
-                                 {"upper_arm_length", dims.upper_arm_length},
-                                 {"lower_arm_length", dims.lower_arm_length},
-                                 {"upper_leg_length", dims.upper_leg_length},
-                                 {"lower_leg_length", dims.lower_leg_length},
-                                 {"foot_length", dims.foot_length},
-                                 {"ankles", dims.ankles}};
+  extra["subject_dimensions"] = dims.MeasuredToJson();
+  extra["subject_dimensions"]["foot_length"] = dims.foot_length;
+  extra["subject_dimensions"]["ankles"] = dims.ankles;
   extra["ik"] = {{"rms_mm_mean", rms_mean}, {"max_mm", worst}};
   extra["mesh_scale"] = scale;
   extra["head_top_offset_mm"] = head_top_offset;

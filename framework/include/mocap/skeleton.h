@@ -35,6 +35,9 @@ struct BodyDimensions {
 
   // Reads the keys of this struct from `reader` (same names); ranges checked.
   void Read(ConfigReader* reader);
+  // The ten lengths measured from a subject's ground truth (FitDimensions), by Read's keys:
+  // a sequence's extra.subject_dimensions. foot_length and ankles are the model's, not included.
+  Json MeasuredToJson() const;
 };
 
 enum SkeletonLink : int {

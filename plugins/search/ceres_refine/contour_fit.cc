@@ -76,7 +76,13 @@ class ContourCost final : public ceres::CostFunction {
 
 ContourFit::ContourFit(const BodyModel& model, std::vector<ContourFitView> views,
                        const ContourFitOptions& options)
-    : model_(model), views_(std::move(views)), options_(options), dofs_(model.StateSize()) {
+    : model_(model),
+      views_(std::move(views)),
+      options_(options),
+      dofs_(model.StateSize()),
+      posed_(model.RestMesh()),
+      plus_(model.RestMesh()),
+      minus_(model.RestMesh()) {
   for (const ContourFitView& v : views_) {
     if (v.camera == nullptr || v.distance_transform == nullptr || v.observed == nullptr ||
         v.distance_transform->width() == 0) {
@@ -94,7 +100,7 @@ void ContourFit::Linearize(const State& x) {
     prior_centre_ = x;
     has_prior_centre_ = true;
   }
-  Mesh posed = model_.RestMesh();
+  Mesh& posed = posed_;
   model_.PoseMesh(x, &posed);
   std::vector<Eigen::Vector3f> normals;
   ComputeFaceNormals(posed, &normals);
@@ -158,6 +164,15 @@ void ContourFit::Linearize(const State& x) {
   std::sort(used_vertices_.begin(), used_vertices_.end());
   used_vertices_.erase(std::unique(used_vertices_.begin(), used_vertices_.end()),
                        used_vertices_.end());
+  // Each sample's two vertices as rows of the vertex Jacobians that Evaluate computes.
+  auto local = [&](int vertex) {
+    return static_cast<int>(std::lower_bound(used_vertices_.begin(), used_vertices_.end(), vertex) -
+                            used_vertices_.begin());
+  };
+  for (Sample& s : samples_) {
+    s.local0 = local(s.where.v0);
+    s.local1 = local(s.where.v1);
+  }
   num_residuals_ = static_cast<int>(samples_.size() + 2 * matches_.size()) + dofs_;
   if (HasTemporalTerm()) num_residuals_ += dofs_;
 }
@@ -165,19 +180,15 @@ void ContourFit::Linearize(const State& x) {
 bool ContourFit::Evaluate(const double* x, double* residuals, double* jacobian) const {
   const int d = dofs_;
   const State state = Eigen::Map<const Eigen::VectorXd>(x, d);
-  Mesh posed = model_.RestMesh();
+  Mesh& posed = posed_;
   model_.PoseMesh(state, &posed);
   const size_t nv = used_vertices_.size();
-  auto local = [&](int vertex) {
-    return static_cast<size_t>(
-        std::lower_bound(used_vertices_.begin(), used_vertices_.end(), vertex) -
-        used_vertices_.begin());
-  };
   // The used vertices' 3 x D Jacobians, by central differences of the posed mesh.
   std::vector<Eigen::Matrix<double, 3, Eigen::Dynamic>> vjac;
   if (jacobian != nullptr) {
     vjac.assign(nv, Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, d));
-    Mesh plus = posed, minus = posed;
+    Mesh& plus = plus_;
+    Mesh& minus = minus_;
     for (int j = 0; j < d; ++j) {
       const double h = model_.dof_kinds()[j] == DofKind::kTranslation ? options_.fd_step_mm
                                                                       : options_.fd_step_rad;
@@ -224,7 +235,7 @@ bool ContourFit::Evaluate(const double* x, double* residuals, double* jacobian) 
     residuals[row] = s.weight * RobustRoot(f, sigma, &drho);
     if (jrow == nullptr) continue;
     const Eigen::Matrix<double, 3, Eigen::Dynamic> dp =
-        (1 - t) * vjac[local(s.where.v0)] + t * vjac[local(s.where.v1)];
+        (1 - t) * vjac[s.local0] + t * vjac[s.local1];
     uv_jac[k] = dproj * dp;
     const Eigen::RowVector2d grad(dfdc, dfdr);
     Eigen::Map<Eigen::RowVectorXd>(jrow, d) = s.weight * drho * (grad * uv_jac[k]);

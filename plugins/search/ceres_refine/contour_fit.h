@@ -82,8 +82,9 @@ class ContourFit {
   struct Sample {  // one visible model fragment
     int camera = 0;
     ContourSample where;
-    float theta = 0;    // its channel's orientation, fixed
-    double weight = 0;  // sqrt(1 / (C |Pi_c|))
+    int local0 = 0, local1 = 0;  // rows of where.v0, where.v1 in used_vertices_
+    float theta = 0;             // its channel's orientation, fixed
+    double weight = 0;           // sqrt(1 / (C |Pi_c|))
   };
   struct Match {  // an observed fragment and the sample it corresponds to
     int sample = 0;
@@ -105,7 +106,10 @@ class ContourFit {
   Eigen::VectorXd unit_;
   std::vector<Sample> samples_;
   std::vector<Match> matches_;
-  std::vector<int> used_vertices_;  // the vertices the samples sit on
+  std::vector<int> used_vertices_;  // the vertices the samples sit on, sorted
+  // The posed mesh and the two posings of each central difference: allocated once, reused by
+  // every evaluation (Ceres calls Evaluate on one thread).
+  mutable Mesh posed_, plus_, minus_;
   int num_residuals_ = 0;
 };
 
