@@ -42,6 +42,8 @@ set(MOCAP_TOOLS_SOURCES
   src/dataset.cc
   src/humaneva.cc
   src/experiment.cc
+  src/image_fit.cc
+  src/initialization.cc
   src/ik.cc
   src/manifest.cc
   src/motion_export.cc
@@ -144,6 +146,7 @@ if(MOCAP_BUILD_TESTS)
     src/edge_prior_test.cc
     src/experiment_test.cc
     src/humaneva_test.cc
+    src/initialization_test.cc
     src/ik_test.cc
     src/metric_test.cc
     src/motion_export_test.cc

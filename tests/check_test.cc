@@ -130,7 +130,8 @@ std::vector<Case> Cases() {
          fs::remove_all(copy + "/ground_truth");
          return Manifest(copy);
        },
-       "ground truth (endpoints.csv and states.csv) is needed"},
+       "no ground truth (ground_truth/endpoints.csv) to start from: give a starting pose in "
+       "/start/pose"},
       {"mocap_clip_missing",
        [](const std::string&) {
          Json m = Manifest(testing::FreshDir("check_no_clip") + "/seq");

@@ -100,13 +100,15 @@ TEST_F(EndToEnd, ThreeFrameRunWritesTheOutputContract) {
   std::vector<std::string> cells;
   std::stringstream row(csv[1]);
   for (std::string c; std::getline(row, c, ',');) cells.push_back(c);
-  ASSERT_EQ(cells.size(), 11u) << csv[1];
+  ASSERT_EQ(cells.size(), 14u) << csv[1];
   EXPECT_EQ(cells[0], "e2e_walk");
   EXPECT_EQ(cells[2], "1");
   EXPECT_EQ(cells[3], "120");
   EXPECT_NEAR(std::stod(cells[4]), r["error_mm"]["mean"].get<double>(), 1e-3);
   EXPECT_NEAR(std::stod(cells[6]), r["error_mm"]["std"].get<double>(), 1e-3);
   EXPECT_NEAR(std::stod(cells[7]), r["relative_error_mm"]["mean"].get<double>(), 1e-3);
+  EXPECT_NEAR(std::stod(cells[11]), r["image_fit"]["silhouette_overlap"].get<double>(), 1e-3);
+  EXPECT_NEAR(std::stod(cells[12]), r["image_fit"]["jitter_mm"].get<double>(), 1e-3);
   EXPECT_EQ(csv[2].rfind("OVERALL,", 0), 0u);
 }
 

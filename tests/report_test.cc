@@ -162,7 +162,8 @@ TEST(ReportDiagnosis, BadFrameValueNamesFileLineAndKey) {
        "line 3: /cost_truth: must be a number, got \"cheap\""},
       {R"({"frame": 1, "error_mm": 3, "joint_error_mm": {"head": [1]}})",
        "line 3: /joint_error_mm/head: must be a number, got [1]"},
-      {R"({"frame": 1})", "line 3: /error_mm: missing"},
+      {R"({"frame": 1, "error_mm": "far"})", "line 3: /error_mm: must be a number, got \"far\""},
+      {R"({"error_mm": 3})", "line 3: /frame: missing"},
       {R"({"frame": 1, "error_mm": )", "line 3: invalid JSON"},
   };
   for (const Case& c : cases) {

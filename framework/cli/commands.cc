@@ -111,23 +111,35 @@ int Run(const std::vector<std::string>& args) {
     throw std::runtime_error(manifest_path + ": " + e.what());
   }
   const std::string dir = OutputDir(manifest, options);
-  // A short table of what was run.
+  // A short table of what was run: errors when the sequence has ground truth, and the image
+  // fit (silhouette overlap, jitter) always.
   std::cout << std::left << std::setw(28) << "run" << std::right << std::setw(8) << "frames"
             << std::setw(10) << "samples" << std::setw(20) << "abs error (mm)" << std::setw(20)
-            << "rel error (mm)" << std::setw(10) << "max" << std::setw(10) << "s/frame"
+            << "rel error (mm)" << std::setw(10) << "max" << std::setw(9) << "overlap"
+            << std::setw(12) << "jitter (mm)" << std::setw(10) << "s/frame"
             << "\n";
+  // "-" where a figure is absent (no truth) or null (no finite value).
+  auto number = [](const Json& r, const Json::json_pointer& p, const char* format) {
+    if (!r.contains(p) || !r.at(p).is_number()) return std::string("-");
+    char buf[64];
+    std::snprintf(buf, sizeof(buf), format, r.at(p).get<double>());
+    return std::string(buf);
+  };
   for (const auto& r : summary["runs"]) {
-    char abs[64], rel[64];
-    std::snprintf(abs, sizeof(abs), "%.1f ± %.1f", r["error_mm"]["mean"].get<double>(),
-                  r["error_mm"]["std"].get<double>());
-    std::snprintf(rel, sizeof(rel), "%.1f ± %.1f", r["relative_error_mm"]["mean"].get<double>(),
-                  r["relative_error_mm"]["std"].get<double>());
+    std::string abs = number(r, Json::json_pointer("/error_mm/mean"), "%.1f"),
+                rel = number(r, Json::json_pointer("/relative_error_mm/mean"), "%.1f");
+    if (abs != "-") abs += " ± " + number(r, Json::json_pointer("/error_mm/std"), "%.1f");
+    if (rel != "-") rel += " ± " + number(r, Json::json_pointer("/relative_error_mm/std"), "%.1f");
+    // "±" is two bytes and one column.
     std::cout << std::left << std::setw(28) << r["name"].get<std::string>() << std::right
               << std::setw(8) << r["frames"].get<int>() << std::setw(10)
-              << r["samples_per_frame"].get<long>() << std::setw(21) << abs << std::setw(21) << rel
-              << std::setw(10) << std::fixed << std::setprecision(1)
-              << r["error_mm"]["max"].get<double>() << std::setw(10) << std::setprecision(2)
-              << r["seconds_per_frame"].get<double>() << "\n";
+              << r["samples_per_frame"].get<long>() << std::setw(abs == "-" ? 20 : 21) << abs
+              << std::setw(rel == "-" ? 20 : 21) << rel << std::setw(10)
+              << number(r, Json::json_pointer("/error_mm/max"), "%.1f") << std::setw(9)
+              << number(r, Json::json_pointer("/image_fit/silhouette_overlap"), "%.2f")
+              << std::setw(12) << number(r, Json::json_pointer("/image_fit/jitter_mm"), "%.1f")
+              << std::setw(10) << number(r, Json::json_pointer("/seconds_per_frame"), "%.2f")
+              << "\n";
   }
   std::cout << "results: " << dir << "/summary.json\n";
   return 0;

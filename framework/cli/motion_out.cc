@@ -9,6 +9,7 @@
 #include "commands.h"
 #include "mocap/dataset.h"
 #include "mocap/experiment.h"
+#include "mocap/initialization.h"
 #include "mocap/io.h"
 #include "mocap/manifest.h"
 #include "mocap/motion_export.h"
@@ -67,23 +68,7 @@ State ReadStateFile(const std::string& path, const BodyModel& model, int frame) 
     if (j.is_object() && j.contains("state"))
       return FromJsonArray(j["state"], size, path + ": state");
     if (j.is_object() && j.contains("joints") && j["joints"].is_object()) {
-      State x = model.DefaultPose();
-      for (const auto& [name, values] : j["joints"].items()) {
-        const int link = model.LinkIndex(name);
-        const std::string where = path + ": joints/" + name;
-        if (link < 0) {
-          std::string names;
-          for (const auto& l : model.links()) names += " " + l.name;
-          throw std::runtime_error(where + ": the model has no such link (links:" + names + ")");
-        }
-        const LinkInfo& info = model.links()[link];
-        const State v = FromJsonArray(values, info.dof_count, where);
-        for (int k = 0; k < info.dof_count; ++k) {
-          const int i = info.dof_offset + k;
-          x[i] = model.dof_kinds()[i] == DofKind::kTranslation ? v[k] : v[k] * M_PI / 180.0;
-        }
-      }
-      return x;
+      return StateFromNamedLinks(j["joints"], model, path + ": joints");
     }
     throw std::runtime_error(path + ": expected an array of " + std::to_string(size) +
                              " numbers, or an object with \"pose\", \"state\" or \"joints\"");
@@ -148,8 +133,9 @@ int Pose(const std::vector<std::string>& args) {
       "the state to draw: .json (an array of the state's numbers; {\"pose\": [...]}; or "
       "{\"joints\": {\"left_upper_arm\": [a, b, c], ...}} over the default pose, degrees, torso "
       "position mm) or .csv (one row of numbers, or states.csv rows 'frame, state...'). "
-      "Default: the run's estimate at --frame, or the sequence's true state")(
-      "out", po::value(&out)->required(), "output folder for the pictures")(
+      "Default: the run's estimate at --frame, or the manifest's /start/pose, or the "
+      "sequence's true state")("out", po::value(&out)->required(),
+                               "output folder for the pictures")(
       "mosaic", po::bool_switch(&mosaic), "one picture of every view tiled two across");
   common.Add(&desc);
   po::positional_options_description pos;
@@ -197,11 +183,19 @@ int Pose(const std::vector<std::string>& args) {
       throw std::runtime_error(source + ": " + e.what());
     }
     if (frame < 0) frame = m["dataset"].value("first_frame", 0);
-    if (state_path.empty()) {
+    if (state_path.empty() && m.contains("start") && m["start"].contains("pose")) {
+      // The manifest's starting pose: what a user checks before a run without ground truth.
+      try {
+        x = StateFromNamedLinks(m["start"]["pose"], *model, "/start/pose");
+      } catch (const ConfigError& e) {
+        throw std::runtime_error(source + ": " + e.what());
+      }
+    } else if (state_path.empty()) {
       if (seq->states().empty() || frame >= static_cast<int>(seq->states().size()) ||
           seq->states()[frame].size() != model->StateSize()) {
         throw std::runtime_error(seq->dir() + ": no true state of the model at frame " +
-                                 std::to_string(frame) + "; give --state FILE");
+                                 std::to_string(frame) +
+                                 "; give --state FILE or a starting pose in /start/pose");
       }
       x = seq->states()[frame];
     }

@@ -22,9 +22,20 @@ namespace po = boost::program_options;
 namespace mocap::cli {
 namespace {
 
+// "-" when nothing was summarized (e.g. the error of runs without ground truth).
 std::string PlusMinus(const ErrorStats& s) {
+  if (s.count == 0) return "-";
   char buf[64];
   std::snprintf(buf, sizeof(buf), "%.1f ± %.1f", s.mean, s.std);
+  return buf;
+}
+
+// A mean of per-run figures to one decimal, or "-" when no run has it.
+std::string FrameStd(const std::vector<double>& v) {
+  const ErrorStats s = Summarize(v);
+  if (s.count == 0) return "-";
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.1f", s.mean);
   return buf;
 }
 
@@ -60,6 +71,12 @@ struct RunRecord {
     const Json& v = At(key_path);
     if (!v.is_number()) Fail(key_path, "must be a number, got " + v.dump());
     return v.get<double>();
+  }
+  // NaN when absent: figures that only some runs have (errors need ground truth); a value that
+  // is there must be a number.
+  double NumberOr(const std::string& key_path) const {
+    if (!run.contains(Json::json_pointer(key_path))) return std::nan("");
+    return Number(key_path);
   }
   std::string String(const std::string& key_path) const {
     const Json& v = At(key_path);
@@ -140,7 +157,7 @@ RunDiagnosis ReadRunDiagnosis(const std::string& path, const std::string& name) 
       return v.get<double>();
     };
     const double frame = number(f, "frame", false);
-    const double err = number(f, "error_mm", false);
+    const double err = number(f, "error_mm", true);  // absent without ground truth
     const double ce = number(f, "cost_estimate", true), ct = number(f, "cost_truth", true);
     d.frame.push_back(frame);
     d.error_mm.push_back(err);
@@ -328,6 +345,7 @@ int Report(const std::vector<std::string>& args) {
   // The configuration without the sequence axis: runs are grouped by (sequence, config).
   struct Group {
     std::vector<double> abs, rel, abs_std, rel_std, secs;
+    std::vector<double> overlap, jitter, cost;  // the image fit (no truth needed)
     std::vector<std::vector<double>> layers;
     long samples = 0;
   };
@@ -350,11 +368,14 @@ int Report(const std::vector<std::string>& args) {
     const std::vector<double> layers =
         r.Has("mean_layer_cost") ? r.Numbers("/mean_layer_cost") : std::vector<double>{};
     for (Group* g : {&table[seq][config], &overall[config]}) {
-      g->abs.push_back(r.Number("/error_mm/mean"));
-      g->abs_std.push_back(r.Number("/error_mm/std"));
-      g->rel.push_back(r.Number("/relative_error_mm/mean"));
-      g->rel_std.push_back(r.Number("/relative_error_mm/std"));
+      g->abs.push_back(r.NumberOr("/error_mm/mean"));
+      g->abs_std.push_back(r.NumberOr("/error_mm/std"));
+      g->rel.push_back(r.NumberOr("/relative_error_mm/mean"));
+      g->rel_std.push_back(r.NumberOr("/relative_error_mm/std"));
       g->secs.push_back(r.Number("/seconds_per_frame"));
+      g->overlap.push_back(r.NumberOr("/image_fit/silhouette_overlap"));
+      g->jitter.push_back(r.NumberOr("/image_fit/jitter_mm"));
+      g->cost.push_back(r.NumberOr("/image_fit/cost"));
       g->samples = static_cast<long>(samples);
       g->layers.push_back(layers);
     }
@@ -376,12 +397,22 @@ int Report(const std::vector<std::string>& args) {
             << "frame std" << std::setw(9) << "s/frame"
             << "\n";
   auto row = [&](const std::string& seq, const std::string& config, const Group& g) {
+    // "±" is two bytes and one column; "-" (no truth) is one.
+    const ErrorStats abs = Summarize(g.abs), rel = Summarize(g.rel);
     std::cout << std::left << std::setw(22) << seq << std::setw(22) << config << std::right
-              << std::setw(5) << g.abs.size() << std::setw(9) << g.samples << std::setw(17)
-              << PlusMinus(Summarize(g.abs)) << std::setw(11) << std::fixed << std::setprecision(1)
-              << Summarize(g.abs_std).mean << std::setw(17) << PlusMinus(Summarize(g.rel))
-              << std::setw(11) << Summarize(g.rel_std).mean << std::setw(9) << std::setprecision(2)
-              << Summarize(g.secs).mean << "\n";
+              << std::setw(5) << g.abs.size() << std::setw(9) << g.samples
+              << std::setw(abs.count ? 17 : 16) << PlusMinus(abs) << std::setw(11) << std::fixed
+              << std::setprecision(1) << FrameStd(g.abs_std) << std::setw(rel.count ? 17 : 16)
+              << PlusMinus(rel) << std::setw(11) << FrameStd(g.rel_std) << std::setw(9)
+              << std::setprecision(2) << Summarize(g.secs).mean << "\n";
+  };
+  // A mean, or "-" when no run has the figure.
+  auto mean_or_dash = [](const std::vector<double>& v, int precision) {
+    const ErrorStats s = Summarize(v);
+    if (s.count == 0) return std::string("-");
+    char buf[32];
+    std::snprintf(buf, sizeof(buf), "%.*f", precision, s.mean);
+    return std::string(buf);
   };
   for (const auto& [seq, configs] : table) {
     for (const auto& c : config_order) {
@@ -406,6 +437,28 @@ int Report(const std::vector<std::string>& args) {
     std::cout << "\n";
   }
 
+  // The image fit, which every run has, with or without ground truth.
+  std::cout << "\nImage fit (no ground truth needed): silhouette overlap (intersection over union "
+               "of the\nmodel's silhouette and the foreground, mean over frames and cameras), "
+               "jitter (mean\nframe-to-frame displacement of the 15 joints, mm) and the overall "
+               "cost psi of the estimate.\n\n"
+            << std::left << std::setw(22) << "sequence" << std::setw(22) << "config" << std::right
+            << std::setw(5) << "runs" << std::setw(9) << "overlap" << std::setw(13) << "jitter (mm)"
+            << std::setw(9) << "cost"
+            << "\n";
+  auto fit_row = [&](const std::string& seq, const std::string& config, const Group& g) {
+    std::cout << std::left << std::setw(22) << seq << std::setw(22) << config << std::right
+              << std::setw(5) << g.abs.size() << std::setw(9) << mean_or_dash(g.overlap, 3)
+              << std::setw(13) << mean_or_dash(g.jitter, 1) << std::setw(9)
+              << mean_or_dash(g.cost, 3) << "\n";
+  };
+  for (const auto& [seq, configs] : table) {
+    for (const auto& c : config_order) {
+      if (configs.count(c)) fit_row(seq, c, configs.at(c));
+    }
+  }
+  for (const auto& c : config_order) fit_row("OVERALL", c, overall.at(c));
+
   // The paper's Table 1 shape: a row per sequence and error kind, a column per configuration,
   // each cell the error's mean ± std over frames (averaged over runs when there are several).
   std::cout << "\nTable 1 shape: error (mm), mean ± std over frames";
@@ -427,6 +480,10 @@ int Report(const std::vector<std::string>& args) {
         const Group& g = configs.at(c);
         const ErrorStats mean = Summarize(relative ? g.rel : g.abs);
         const ErrorStats frame_std = Summarize(relative ? g.rel_std : g.abs_std);
+        if (mean.count == 0) {
+          std::cout << std::setw(18) << "-";
+          continue;
+        }
         char buf[64];
         std::snprintf(buf, sizeof(buf), "%.1f ± %.1f", mean.mean, frame_std.mean);
         std::cout << std::setw(19) << buf;  // "±" is two bytes, one column
@@ -497,13 +554,15 @@ int Report(const std::vector<std::string>& args) {
   std::ostringstream csv;
   csv << "sequence,config,runs,samples_per_frame,abs_mean_mm,abs_std_over_runs_mm,"
          "abs_std_over_frames_mm,rel_mean_mm,rel_std_over_runs_mm,rel_std_over_frames_mm,"
-         "seconds_per_frame\n";
+         "seconds_per_frame,silhouette_overlap,jitter_mm,cost\n";
   csv << std::setprecision(6);
   auto csv_row = [&](const std::string& seq, const std::string& c, const Group& g) {
     const ErrorStats a = Summarize(g.abs), r = Summarize(g.rel);
     csv << seq << ",\"" << c << "\"," << g.abs.size() << "," << g.samples << "," << a.mean << ","
         << a.std << "," << Summarize(g.abs_std).mean << "," << r.mean << "," << r.std << ","
-        << Summarize(g.rel_std).mean << "," << Summarize(g.secs).mean << "\n";
+        << Summarize(g.rel_std).mean << "," << Summarize(g.secs).mean << ","
+        << Summarize(g.overlap).mean << "," << Summarize(g.jitter).mean << ","
+        << Summarize(g.cost).mean << "\n";
   };
   for (const auto& [seq, configs] : table) {
     for (const auto& c : config_order) {
@@ -543,8 +602,9 @@ int Report(const std::vector<std::string>& args) {
       const DiagnosisGroup& g = configs.at(c);
       std::vector<LineSeries> lines;
       for (const RunDiagnosis* d : g.runs) {
-        if (d->has_frames && !d->error_mm.empty())
-          lines.push_back({d->name, d->frame, d->error_mm});
+        const bool any_error = std::any_of(d->error_mm.begin(), d->error_mm.end(),
+                                           [](double e) { return std::isfinite(e); });
+        if (d->has_frames && any_error) lines.push_back({d->name, d->frame, d->error_mm});
       }
       if (!lines.empty()) {
         LineChartOptions o;

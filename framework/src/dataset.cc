@@ -5,6 +5,7 @@
 #include "mocap/body_model.h"
 #include "mocap/humaneva.h"
 #include "mocap/ik.h"
+#include "mocap/initialization.h"
 #include "mocap/io.h"
 #include "mocap/skeleton.h"
 #include "mocap/synth.h"
@@ -80,8 +81,12 @@ void CheckStateSize(int states, int model_state_size, const std::string& where) 
 
 void CheckSequence(const Json& manifest, const SequenceReader& seq, int model_state_size) {
   const FrameRange range = ResolveFrames(manifest, seq, -1);
+  const Json absent;
+  const StartOptions start = ReadStartOptions(
+      ConfigNode(manifest.contains("start") ? manifest["start"] : absent, "/start"));
+  // Names the missing piece when the sequence has no truth and no start is given.
+  if (ResolveStartMethod(start, seq) != StartMethod::kTruth) return;
   // Without states a run starts from the inverse kinematics of the first frame's endpoints.
-  RequireGroundTruth(seq, false);
   if (seq.states().empty()) {
     if (!seq.endpoints()[range.first].allFinite()) {
       const bool humaneva = seq.header().extra.contains("humaneva");

@@ -12,10 +12,13 @@
 #include <filesystem>
 #include <fstream>
 #include <mutex>
+#include <optional>
 #include <sstream>
 
 #include "mocap/dataset.h"
 #include "mocap/humaneva.h"
+#include "mocap/image_fit.h"
+#include "mocap/initialization.h"
 #include "mocap/io.h"
 #include "mocap/metric.h"
 #include "mocap/overlay.h"
@@ -35,6 +38,10 @@ void ValidateRuns(const std::vector<RunSpec>& runs, const PluginRegistry& regist
     // with the model and the likelihood's capabilities; nothing heavy happens here.
     const Tracker tracker(registry, m, OptionsOf(m["model"]), run.seed);
     CheckDataset(m, registry, tracker.model().StateSize());
+    // A starting pose names links of this model, with their value counts.
+    if (m.contains("start") && m["start"].contains("pose")) {
+      StateFromNamedLinks(m["start"]["pose"], tracker.model(), "/start/pose");
+    }
   }
 }
 
@@ -58,15 +65,53 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
             const std::string& seq_dir, const FrameRange& range, const ExperimentOptions& options) {
   const Json& m = run.manifest;
   const SequenceReader seq = OpenDataset(m, seq_dir);
-  Tracker tracker(registry, m, SubjectModelOptions(OptionsOf(m["model"]), seq), run.seed);
-  const BodyModel& model = tracker.model();
   const int first = range.first, count = range.count;
-  RequireGroundTruth(seq, false);
-  std::string init_source;  // the true state, or (without states) IK of the true endpoints
-  const State init = StartState(seq, model, first, &init_source);
-  tracker.StartSequence(seq.cameras(), seq.Backgrounds(), seq.Masks());
-  tracker.Start(init, init_source);
-  const EndpointRegistration registration(model, init, seq.endpoints()[first]);
+  const Json absent;
+  const StartOptions start =
+      ReadStartOptions(ConfigNode(m.contains("start") ? m["start"] : absent, "/start"));
+  const StartMethod method = ResolveStartMethod(start, seq);
+  const bool has_truth = seq.has_ground_truth();
+  // The model's options: the manifest's, the subject's measured dimensions, or (automatic start)
+  // the dimensions scaled to the visual hull's height.
+  Json model_options = SubjectModelOptions(OptionsOf(m["model"]), seq);
+  auto tracker = std::make_unique<Tracker>(registry, m, model_options, run.seed);
+  SubjectEstimate subject;
+  std::string dimensions_note;
+  if (method == StartMethod::kAuto) {
+    subject = EstimateSubject(seq, first, start.automatic);
+    if (start.automatic.estimate_dimensions) {
+      const Json scaled = ScaledDimensionOptions(model_options, tracker->model(), subject.height_mm,
+                                                 &dimensions_note);
+      if (scaled != model_options) {
+        model_options = scaled;
+        tracker = std::make_unique<Tracker>(registry, m, model_options, run.seed);
+      }
+    }
+    if (!options.quiet && !dimensions_note.empty())
+      LogLine("[" + run.name + "] " + dimensions_note);
+  }
+  tracker->StartSequence(seq.cameras(), seq.Backgrounds(), seq.Masks());
+  std::string init_source;  // the true state, IK of the true endpoints, /start/pose, or auto
+  State init;
+  if (method == StartMethod::kTruth) {
+    init = StartState(seq, tracker->model(), first, &init_source);
+  } else if (method == StartMethod::kPose) {
+    init = StateFromNamedLinks(start.pose, tracker->model(), "/start/pose");
+    init_source = "/start/pose";
+  } else {
+    init = AutoStartState(tracker.get(), seq, first, subject, start.automatic, &init_source);
+    if (!options.quiet) LogLine("[" + run.name + "] " + init_source);
+    // Tracking draws the same random numbers as from any other start: a fresh tracker.
+    tracker = std::make_unique<Tracker>(registry, m, model_options, run.seed);
+    tracker->StartSequence(seq.cameras(), seq.Backgrounds(), seq.Masks());
+  }
+  const BodyModel& model = tracker->model();
+  tracker->Start(init, init_source);
+  // Started from the truth, the true endpoints are registered to the model at the first frame
+  // (paper §4). Otherwise the joints are the model's own endpoints: a registration to a start
+  // that is not the truth would hide the start's error in the offsets.
+  std::optional<EndpointRegistration> registration;
+  if (method == StartMethod::kTruth) registration.emplace(model, init, seq.endpoints()[first]);
   const int overlays = m.value("output", Json::object()).value("overlays", 3);
 
   // Everything goes to a private folder first and is renamed into place when the run is
@@ -85,8 +130,8 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   std::ostringstream lines;
   lines << ProvenanceRecord(run, seq_dir, registry).dump() << "\n";
 
-  std::vector<double> errors, rel_errors;
-  std::vector<Endpoints> estimates;  // for HumanEva's XML (humaneva.h)
+  std::vector<double> errors, rel_errors;  // against the truth, when the sequence has it
+  std::vector<Endpoints> estimates;        // for HumanEva's XML (humaneva.h)
   std::vector<double> layer_sum;
   std::int64_t evaluations = 0;
   const auto t0 = std::chrono::steady_clock::now();
@@ -94,52 +139,87 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   for (int k = 0; k < overlays && count > 0; ++k) {
     overlay_frames.push_back(first + (overlays == 1 ? 0 : k * (count - 1) / (overlays - 1)));
   }
+  std::vector<double> overlaps, costs, jitters;  // image fit, with or without truth
+  std::optional<Endpoints> previous;
   for (int f = first; f < first + count; ++f) {
-    const FrameEstimate result = tracker.Track(f, seq.Images(f));
+    const FrameEstimate result = tracker->Track(f, seq.Images(f));
     const State& x = result.estimate;
-    const Endpoints est = registration.Apply(x);
-    const double err = AbsoluteError(est, seq.endpoints()[f]);
-    const double rel = RelativeError(est, seq.endpoints()[f]);
-    errors.push_back(err);
-    rel_errors.push_back(rel);
+    const Endpoints est = registration ? registration->Apply(x) : model.ComputeEndpoints(x);
     estimates.push_back(est);
     evaluations += result.evaluations;
     if (layer_sum.size() < result.layer_costs.size())
       layer_sum.resize(result.layer_costs.size(), 0.0);
     for (size_t l = 0; l < result.layer_costs.size(); ++l) layer_sum[l] += result.layer_costs[l];
-    // Diagnostics: the cost of the estimate and of the true pose (when the sequence's states fit
-    // the model). truth < estimate means the search missed; truth > estimate means the
-    // likelihood prefers a wrong pose.
-    Json record = {{"frame", f},
-                   {"error_mm", err},
-                   {"relative_error_mm", rel},
-                   {"evaluations", result.evaluations},
-                   {"layer_costs", result.layer_costs},
-                   {"pose", StateToJson(x)}};
+    Json record = {{"frame", f}};
+    double err = NAN;
+    if (has_truth) {
+      err = AbsoluteError(est, seq.endpoints()[f]);
+      const double rel = RelativeError(est, seq.endpoints()[f]);
+      errors.push_back(err);
+      rel_errors.push_back(rel);
+      record["error_mm"] = err;
+      record["relative_error_mm"] = rel;
+    }
+    record["evaluations"] = result.evaluations;
+    record["layer_costs"] = result.layer_costs;
+    record["pose"] = StateToJson(x);
     if (result.residual_evaluations > 0) {
       record["residual_evaluations"] = result.residual_evaluations;
     }
     if (m.contains("recovery")) record["recovered"] = result.recovered;
-    // Per joint, named, for the report's per-joint means (null where a true endpoint is absent).
-    const std::array<double, kNumJoints> joint_errors = JointErrors(est, seq.endpoints()[f]);
-    Json joints = Json::object();
-    for (int j = 0; j < kNumJoints; ++j) joints[JointName(j)] = joint_errors[j];
-    record["joint_error_mm"] = std::move(joints);
+    if (has_truth) {
+      // Per joint, named, for the report's per-joint means (null where a true endpoint is
+      // absent).
+      const std::array<double, kNumJoints> joint_errors = JointErrors(est, seq.endpoints()[f]);
+      Json joints = Json::object();
+      for (int j = 0; j < kNumJoints; ++j) joints[JointName(j)] = joint_errors[j];
+      record["joint_error_mm"] = std::move(joints);
+    }
+    // Diagnostics: the cost of the estimate and of the true pose (when the sequence's states fit
+    // the model). truth < estimate means the search missed; truth > estimate means the
+    // likelihood prefers a wrong pose.
+    double cost = NAN;
     if (!seq.states().empty() && seq.states()[f].size() == x.size()) {
       CostBatch diag;
-      tracker.likelihood().Evaluate({x, seq.states()[f]}, &diag);
+      tracker->likelihood().Evaluate({x, seq.states()[f]}, &diag);
+      cost = diag.total[0];
       record["cost_estimate"] = diag.total[0];
       record["cost_truth"] = diag.total[1];
       if (diag.link.cols() > 0) {
         record["link_cost_estimate"] = StateToJson(diag.link.row(0).transpose());
         record["link_cost_truth"] = StateToJson(diag.link.row(1).transpose());
       }
+    } else {
+      CostBatch diag;
+      tracker->likelihood().Evaluate({x}, &diag);
+      cost = diag.total[0];
     }
+    // The image fit, which needs no truth: the overall cost, the silhouette overlap per camera
+    // (the likelihood's own foreground) and the joints' displacement since the last frame.
+    record["cost"] = cost;
+    costs.push_back(cost);
+    std::vector<cv::Mat> foregrounds;
+    for (int c = 0; c < static_cast<int>(seq.cameras().size()); ++c) {
+      foregrounds.push_back(tracker->likelihood().Observation(c).foreground);
+    }
+    if (std::all_of(foregrounds.begin(), foregrounds.end(),
+                    [](const cv::Mat& fg) { return !fg.empty(); })) {
+      const std::vector<double> overlap = SilhouetteOverlap(model, x, seq.cameras(), foregrounds);
+      record["silhouette_overlap"] = overlap;
+      for (double o : overlap) overlaps.push_back(o);
+    }
+    if (previous) {
+      const double jitter = AbsoluteError(est, *previous);
+      record["jitter_mm"] = jitter;
+      jitters.push_back(jitter);
+    }
+    previous = est;
     lines << record.dump() << "\n";
     if (std::find(overlay_frames.begin(), overlay_frames.end(), f) != overlay_frames.end()) {
       char name[64];
       std::snprintf(name, sizeof(name), "/overlay_%05d.png", f);
-      WriteOverlay(run_dir + name, seq, f, model, x, &seq.endpoints()[f], tracker.likelihood());
+      WriteOverlay(run_dir + name, seq, f, model, x, has_truth ? &seq.endpoints()[f] : nullptr,
+                   tracker->likelihood());
     }
     if (!options.quiet) {
       const double secs =
@@ -147,8 +227,16 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
       const int done = f - first + 1;
       if (done == 1 || done % 10 == 0 || done == count) {
         char buf[256];
-        std::snprintf(buf, sizeof(buf), "[%s] frame %d/%d  error %.1f mm (mean %.1f)  %.2f s/frame",
-                      run.name.c_str(), done, count, err, Summarize(errors).mean, secs / done);
+        if (has_truth) {
+          std::snprintf(buf, sizeof(buf),
+                        "[%s] frame %d/%d  error %.1f mm (mean %.1f)  %.2f s/frame",
+                        run.name.c_str(), done, count, err, Summarize(errors).mean, secs / done);
+        } else {
+          std::snprintf(buf, sizeof(buf),
+                        "[%s] frame %d/%d  cost %.3f  overlap %.2f  jitter %.1f mm  %.2f s/frame",
+                        run.name.c_str(), done, count, cost, Summarize(overlaps).mean,
+                        Summarize(jitters).mean, secs / done);
+        }
         LogLine(buf);
       }
     }
@@ -157,30 +245,45 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   WriteFileAtomic(run_dir + "/frames.jsonl", lines.str());
   // A HumanEva trial also gets the official XML, whose <Error> is error.m's (humaneva.h).
-  if (seq.header().extra.contains("humaneva")) {
+  if (seq.header().extra.contains("humaneva") && has_truth) {
     humaneva::WriteResultXml(run_dir + "/humaneva.xml", humaneva::RunXml(seq, first, estimates));
   }
   const ErrorStats abs = Summarize(errors), rel = Summarize(rel_errors);
   for (double& v : layer_sum) v /= count;
-  Json summary = {
-      {"name", run.name},
-      {"config", run.config},
-      {"repeat", run.repeat},
-      {"index", run.index},
-      {"sequence", seq_dir},
-      {"model", m["model"]["type"]},
-      {"likelihood", m["likelihood"]["type"]},
-      {"search", tracker.stage_types()},
-      {"samples_per_frame", tracker.samples_per_frame()},
-      {"seed", run.seed},
-      {"first_frame", first},
-      {"frames", count},
-      {"error_mm", {{"mean", abs.mean}, {"std", abs.std}, {"max", abs.max}, {"frames", abs.count}}},
-      {"relative_error_mm", {{"mean", rel.mean}, {"std", rel.std}, {"frames", rel.count}}},
-      {"seconds_per_frame", seconds / count},
-      {"likelihood_evaluations", evaluations},
-      {"mean_layer_cost", layer_sum},
-      {"manifest", m}};
+  Json summary = {{"name", run.name},
+                  {"config", run.config},
+                  {"repeat", run.repeat},
+                  {"index", run.index},
+                  {"sequence", seq_dir},
+                  {"model", m["model"]["type"]},
+                  {"likelihood", m["likelihood"]["type"]},
+                  {"search", tracker->stage_types()},
+                  {"samples_per_frame", tracker->samples_per_frame()},
+                  {"seed", run.seed},
+                  {"first_frame", first},
+                  {"frames", count},
+                  {"seconds_per_frame", seconds / count},
+                  {"likelihood_evaluations", evaluations},
+                  {"mean_layer_cost", layer_sum},
+                  {"manifest", m}};
+  if (has_truth) {
+    summary["error_mm"] = {
+        {"mean", abs.mean}, {"std", abs.std}, {"max", abs.max}, {"frames", abs.count}};
+    summary["relative_error_mm"] = {{"mean", rel.mean}, {"std", rel.std}, {"frames", rel.count}};
+  }
+  // The image fit (no truth needed): means over frames (and cameras).
+  const ErrorStats jitter = Summarize(jitters);
+  summary["image_fit"] = {{"cost", Summarize(costs).mean},
+                          {"silhouette_overlap", Summarize(overlaps).mean},
+                          {"jitter_mm", jitter.count > 0 ? Json(jitter.mean) : Json()}};
+  summary["start"] = {{"method", method == StartMethod::kTruth  ? "truth"
+                                 : method == StartMethod::kPose ? "pose"
+                                                                : "auto"},
+                      {"source", init_source}};
+  if (!dimensions_note.empty()) {
+    summary["start"]["dimensions"] = dimensions_note;
+    summary["start"]["model_options"] = model_options;
+  }
   // run.json last: with a whole frames.jsonl beside it, it marks the run complete (a resumed
   // grid skips it, see InspectPrevious).
   WriteFileAtomic(run_dir + "/run.json", summary.dump(2));

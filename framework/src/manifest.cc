@@ -3,6 +3,7 @@
 
 #include <map>
 
+#include "mocap/initialization.h"
 #include "mocap/io.h"
 #include "mocap/prediction.h"
 #include "mocap/tracker.h"
@@ -69,6 +70,7 @@ TopLevel ReadTopLevel(const Json& m, bool allow_grid) {
   }
   CreatePrediction(r.Child("prediction"));  // its own validation: type and options
   ReadRecoveryOptions(r.Child("recovery"));
+  ReadStartOptions(r.Child("start"));  // the pose's links are checked against the model later
   {
     ConfigReader o(r.Child("output"));
     o.String("dir", "");
