@@ -39,10 +39,12 @@ set(MOCAP_BODY_SOURCES
 set(MOCAP_TOOLS_SOURCES
   src/bvh.cc
   src/c3d.cc
+  src/calibration_import.cc
   src/dataset.cc
   src/humaneva.cc
   src/experiment.cc
   src/ik.cc
+  src/import.cc
   src/manifest.cc
   src/motion_export.cc
   src/overlay.cc
@@ -104,7 +106,8 @@ mocap_add_layer(body SOURCES ${MOCAP_BODY_SOURCES}
 mocap_add_layer(tools SOURCES ${MOCAP_TOOLS_SOURCES}
   PUBLIC mocap_core mocap_vision mocap_body opencv_imgcodecs
   PRIVATE Ceres::ceres TBB::tbb Threads::Threads
-  opencv_videoio)  # HumanEva-I's .avi videos (humaneva.cc)
+  opencv_videoio  # HumanEva-I's .avi videos (humaneva.cc), imported recordings (import.cc)
+  opencv_calib3d)  # cv::Rodrigues of imported calibrations (calibration_import.cc)
 # The commit recorded in every result's provenance, read at build time (not at configure time,
 # which would go stale with every commit after it).
 set(MOCAP_GIT_HEADER ${CMAKE_CURRENT_BINARY_DIR}/generated/mocap_git_commit.h)
@@ -145,6 +148,7 @@ if(MOCAP_BUILD_TESTS)
     src/experiment_test.cc
     src/humaneva_test.cc
     src/ik_test.cc
+    src/import_test.cc
     src/metric_test.cc
     src/motion_export_test.cc
     src/observation_test.cc
@@ -158,5 +162,6 @@ if(MOCAP_BUILD_TESTS)
     src/skinned_mesh_test.cc
     src/synth_test.cc
     ${CMAKE_SOURCE_DIR}/plugins/models/cone_body/cone_body.cc  # a concrete body for synth_test
-    LIBS Ceres::ceres opencv_calib3d)  # calib3d: the reference projection of camera_test
+    LIBS Ceres::ceres opencv_calib3d  # calib3d: the reference projections of camera_test, import_test
+    opencv_videoio)  # import_test writes videos
 endif()
