@@ -130,7 +130,8 @@ install(DIRECTORY include/mocap DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
 add_executable(mocap cli/main.cc cli/commands.cc cli/report.cc cli/bench.cc cli/bench_measure.cc
   cli/bench_scaling.cc
-  cli/motion_out.cc)
+  cli/motion_out.cc
+  cli/import.cc)
 target_link_libraries(mocap PRIVATE mocap_tools mocap_flags Boost::program_options TBB::tbb)
 file(RELATIVE_PATH MOCAP_LIB_FROM_BIN ${CMAKE_INSTALL_FULL_BINDIR} ${CMAKE_INSTALL_FULL_LIBDIR})
 set_target_properties(mocap PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin

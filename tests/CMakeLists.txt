@@ -39,6 +39,7 @@ mocap_add_test(integration_tests SOURCES
   nothing_lost_test.cc
   report_test.cc
   motion_out_test.cc
+  import_cli_test.cc
   LIBS ${CMAKE_DL_LIBS}
   opencv_videoio)  # humaneva_run_test writes a HumanEva-I .avi
 add_dependencies(integration_tests mocap_plugins ${MOCAP_FIXTURES} mocap)

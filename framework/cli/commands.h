@@ -18,6 +18,7 @@ int Report(const std::vector<std::string>& args);
 int Bench(const std::vector<std::string>& args);
 int Pose(const std::vector<std::string>& args);    // motion_out.cc
 int Export(const std::vector<std::string>& args);  // motion_out.cc
+int Import(const std::vector<std::string>& args);  // import.cc
 
 // --plugin-dir and --threads, shared by the commands.
 struct CommonOptions {

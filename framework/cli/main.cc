@@ -1,4 +1,4 @@
-// The `mocap` command: run, check, synth, plugins, report, bench, pose, export, version.
+// The `mocap` command: run, check, synth, plugins, report, bench, pose, export, import, version.
 #include <tbb/global_control.h>
 
 #include <boost/program_options.hpp>
@@ -27,6 +27,8 @@ const char* kUsage =
     "  report OUT        print the table of an experiment's results\n"
     "  pose RUN|MANIFEST draw a result's frame or a given state over every view (--out DIR)\n"
     "  export RESULT     write runs as BVH, joints CSV, TRC and an overlay video (--out DIR)\n"
+    "  import SPEC       turn a multi-camera recording and its calibration into a sequence "
+    "(--out DIR)\n"
     "  bench             time pose evaluation and tracking on a synthetic sequence\n"
     "  version           print the version, git commit and plugin ABI version (also --version)\n"
     "\n"
@@ -62,6 +64,7 @@ int main(int argc, char** argv) {
     if (command == "bench") return mocap::cli::Bench(args);
     if (command == "pose") return mocap::cli::Pose(args);
     if (command == "export") return mocap::cli::Export(args);
+    if (command == "import") return mocap::cli::Import(args);
     std::cerr << "mocap: unknown command \"" << command << "\"\n\n" << kUsage;
     return 2;
   } catch (const po::error& e) {

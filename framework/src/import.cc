@@ -431,7 +431,7 @@ cv::Mat DrawCheckPicture(const cv::Mat& frame, const Camera& camera,
   constexpr int kShift = 4;  // sub-pixel drawing: coordinates in 1/16 px
   for (const auto& line : g.grid) {
     cv::polylines(out, std::vector<std::vector<cv::Point>>{ToCv(line, kShift)}, false,
-                  cv::Scalar(160, 160, 160), 1, cv::LINE_AA, kShift);
+                  cv::Scalar(0, 220, 255), 1, cv::LINE_AA, kShift);
   }
   const cv::Scalar colours[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 200, 0),
                                  cv::Scalar(255, 0, 0)};  // BGR: x red, y green, z blue

@@ -120,7 +120,7 @@ struct CheckPictureGeometry {
 };
 CheckPictureGeometry ComputeCheckPicture(const Camera& camera,
                                          const CheckPictureOptions& options = {});
-// `frame` (8-bit BGR of the camera's size) with the floor grid (grey), the axes x red, y green,
+// `frame` (8-bit BGR of the camera's size) with the floor grid (yellow), the axes x red, y green,
 // z blue, and the origin (a white ring).
 cv::Mat DrawCheckPicture(const cv::Mat& frame, const Camera& camera,
                          const CheckPictureOptions& options = {});
