@@ -259,7 +259,16 @@ void Open(cv::FileStorage* fs_storage, const std::string& path) {
   try {
     opened = fs_storage->open(path, cv::FileStorage::READ);
   } catch (const cv::Exception& e) {
-    Fail(path, "cannot parse as an OpenCV YAML/XML/JSON file: " + OneLine(e.err));
+    // The parsers put the reason in `func`, as "PATH(LINE): what", and their own name in `err`.
+    const std::string& func = e.func;
+    if (func.rfind(path + "(", 0) == 0 && func.find("): ", path.size()) != std::string::npos) {
+      const size_t close = func.find("): ", path.size());
+      Fail(path, "cannot parse as an OpenCV YAML/XML/JSON file: line " +
+                     func.substr(path.size() + 1, close - path.size() - 1) + ": " +
+                     OneLine(func.substr(close + 3)));
+    }
+    Fail(path, "cannot parse as an OpenCV YAML/XML/JSON file: " + OneLine(e.err) +
+                   (func.empty() ? "" : " (" + OneLine(func) + ")"));
   }
   if (!opened) Fail(path, "cannot open as an OpenCV YAML/XML/JSON file");
 }

@@ -577,6 +577,41 @@ TEST_F(ImportTest, ImageFoldersWithStep) {
   EXPECT_EQ(SequenceReader(Path("seq2")).header().frame_count, 2);
 }
 
+// The fuzz target's seeds (tests/fuzz/corpus/fuzz_calibration_yaml) are the layouts and
+// spellings import.h documents: the valid ones read, the broken ones fail naming their file.
+TEST(ImportCalibrationSeeds, ReadAsDocumented) {
+  const std::string seeds =
+      std::string(MOCAP_SOURCE_DIR) + "/tests/fuzz/corpus/fuzz_calibration_yaml/";
+  const auto named = ReadOpenCvCalibration(seeds + "named_rvec.yml");
+  ASSERT_EQ(named.size(), 2u);
+  EXPECT_EQ(named[0].name, "C1");
+  EXPECT_EQ(named[0].width, 160);
+  EXPECT_EQ(named[1].name, "C2");
+  EXPECT_EQ(named[1].height, 120);    // image_size
+  EXPECT_EQ(named[1].R(1, 2), -1.0);  // a nested list read row by row
+  EXPECT_EQ(named[1].kc(3), 0.002);
+  const auto list = ReadOpenCvCalibration(seeds + "cameras_list.yml");
+  ASSERT_EQ(list.size(), 2u);
+  EXPECT_EQ(list[1].name, "2");  // a number as a name
+  EXPECT_DOUBLE_EQ(list[0].alpha_c, 0.5 / 1000.0);
+  EXPECT_EQ(list[1].T.z(), 3000.0);
+  const auto xml = ReadOpenCvCalibration(seeds + "calib.xml");
+  ASSERT_EQ(xml.size(), 1u);
+  EXPECT_EQ(xml[0].R(2, 2), -1.0);
+  const auto single = ReadOpenCvCalibration(seeds + "single_top_level.yml");
+  ASSERT_EQ(single.size(), 1u);
+  EXPECT_EQ(single[0].name, "single_top_level");
+  const auto easy =
+      ReadEasyMocapCalibration(seeds + "easymocap_pair.yml", seeds + "easymocap_pair.yml");
+  ASSERT_EQ(easy.size(), 2u);
+  EXPECT_NEAR(easy[1].R(0, 2), 1.0, 1e-7);  // R_2: a quarter turn about y
+  for (const char* bad : {"missing_tvec.yml", "rational_k4.yml", "huge_matrix.yml", "truncated.yml",
+                          "truncated.xml"}) {
+    const std::string e = ErrorOf([&] { ReadOpenCvCalibration(seeds + bad); });
+    EXPECT_EQ(e.find(seeds + bad + ": "), 0u) << e;
+  }
+}
+
 TEST(ImportMedian, EvenlySpacedAndMedian) {
   EXPECT_EQ(EvenlySpaced(5, 25), (std::vector<int>{0, 1, 2, 3, 4}));
   EXPECT_EQ(EvenlySpaced(100, 3), (std::vector<int>{0, 50, 99}));

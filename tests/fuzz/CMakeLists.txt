@@ -8,7 +8,7 @@
 # Either way ctest replays the committed corpus (fuzz_corpus_<target>): the seeds, including the
 # inputs that once crashed a reader, stay regression tests.
 set(MOCAP_FUZZ_TARGETS fuzz_manifest fuzz_set fuzz_cal fuzz_sequence_csv fuzz_bvh
-  fuzz_c3d)
+  fuzz_c3d fuzz_calibration_yaml)
 foreach(target ${MOCAP_FUZZ_TARGETS})
   if(MOCAP_FUZZ)
     set(exe ${target})

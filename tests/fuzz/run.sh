@@ -23,7 +23,7 @@ for arg in "$@"; do
   esac
 done
 [ ${#targets[@]} -gt 0 ] ||
-  targets=(fuzz_manifest fuzz_set fuzz_cal fuzz_sequence_csv fuzz_bvh fuzz_c3d)
+  targets=(fuzz_manifest fuzz_set fuzz_cal fuzz_sequence_csv fuzz_bvh fuzz_c3d fuzz_calibration_yaml)
 
 build="${MOCAP_FUZZ_BUILD:-build-asan}"
 out="${MOCAP_FUZZ_OUT:-$build/fuzz-out}"
