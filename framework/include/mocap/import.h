@@ -36,12 +36,13 @@ namespace mocap {
 // rational or thin-prism terms). Extrinsics are world -> camera, Xc = R X + T.
 //
 // Every error is a std::runtime_error "FILE: camera NAME: key KEY: what" (cv::FileStorage's own
-// parse errors included, as "FILE: cannot parse: ..."). The readers check what makes a camera
-// meaningless on its own (R a rotation, K upper triangular with K(2,2) = 1, finite numbers);
-// the rest (CheckCalibration) is checked after the conversion, once the image size is known.
+// parse errors included, as "FILE: cannot parse ...: line N: what"). The readers check what
+// makes a camera meaningless on its own (R a rotation, K upper triangular with K(2,2) = 1,
+// finite numbers); the rest (CheckCalibration) is checked after the conversion, once the image
+// size is known.
 
-// An OpenCV cv::FileStorage file (YAML or XML, by its content), all cameras in one file, in one
-// of three layouts:
+// An OpenCV cv::FileStorage file (YAML, XML or JSON, by its content), all cameras in one file,
+// in one of three layouts:
 //   - a sequence `cameras:` of maps, each with `name` (string) and the keys below;
 //   - top-level maps named by the camera (`C1: {...}`; any top-level map holding one of the
 //     intrinsic keys is a camera);
@@ -49,7 +50,8 @@ namespace mocap {
 // Per camera (first spelling found wins; matrices as !!opencv-matrix or plain number lists):
 //   intrinsics   `camera_matrix` | `K` | `intrinsic` | `intrinsics`        3x3
 //   distortion   `distortion_coefficients` | `dist` | `D` | `dist_coeffs`  optional, 4..14 values
-//   rotation     `rvec` | `rotation_vector` (Rodrigues, 3 values)  or  `R` | `rotation` (3x3)
+//   rotation     `rvec` | `rotation_vector` (Rodrigues, 3 values)  or  `R` | `rotation` (3x3;
+//                3 values there are read as a Rodrigues vector too)
 //   translation  `tvec` | `translation_vector` | `T` | `t` | `translation` (3 values)
 //   image size   `image_width` + `image_height`, or `image_size` ([width, height]); optional
 std::vector<Camera> ReadOpenCvCalibration(const std::string& path);
@@ -145,7 +147,8 @@ struct ImportCameraSpec {
 
 struct ImportSpec {
   std::string name;
-  double fps = 0.0;  // 0: from the videos' CAP_PROP_FPS
+  // The recording's frame rate, Hz (0: the videos' CAP_PROP_FPS); the sequence's is fps / step.
+  double fps = 0.0;
   CalibrationSpec calibration;
   WorldConversion world;
   std::vector<ImportCameraSpec> cameras;
