@@ -61,7 +61,12 @@ int Import(const std::vector<std::string>& args) {
     LogLine("importing " + spec_path + " (" + std::to_string(spec.cameras.size()) +
             " cameras) into " + out);
   }
-  const ImportResult result = ImportSequence(spec, out, options);
+  ImportResult result;
+  try {
+    result = ImportSequence(spec, out, options);
+  } catch (const ConfigError& e) {  // a camera or key of the spec: say which file
+    throw std::runtime_error(spec_path + ": " + e.what());
+  }
   if (!quiet) {
     std::cout << "imported " << result.frame_count << " frames of " << result.cameras.size()
               << " cameras into " << result.dir << "\n"

@@ -193,11 +193,16 @@ std::vector<std::string> ImageFiles(const std::string& folder) {
   return names;
 }
 
-// A video, an image folder, or (for backgrounds) one image.
-std::unique_ptr<FrameStream> OpenStream(const std::string& path, bool single_image_ok) {
+// What a path names: a camera's `video` or `images`, or a `background` (any of the three).
+enum class SourceKind { kVideo, kImages, kAny };
+
+// A video, an image folder, or (kAny, for backgrounds) one image.
+std::unique_ptr<FrameStream> OpenStream(const std::string& path, SourceKind kind) {
   std::error_code ec;
-  if (fs::is_directory(path, ec)) return std::make_unique<ImageFilesStream>(ImageFiles(path));
-  if (single_image_ok && IsImageFile(path)) {
+  if (kind == SourceKind::kImages || (kind == SourceKind::kAny && fs::is_directory(path, ec))) {
+    return std::make_unique<ImageFilesStream>(ImageFiles(path));
+  }
+  if (kind == SourceKind::kAny && IsImageFile(path)) {
     if (!fs::is_regular_file(path, ec)) Fail(path, "missing image");
     return std::make_unique<ImageFilesStream>(std::vector<std::string>{path});
   }
@@ -205,6 +210,18 @@ std::unique_ptr<FrameStream> OpenStream(const std::string& path, bool single_ima
 }
 
 std::string SourceOf(const ImportCameraSpec& c) { return c.video.empty() ? c.images : c.video; }
+
+// A camera's frames or background, its errors prefixed by the spec's JSON pointer
+// ("/cameras/1/video: /data/c2.avi: missing video").
+std::unique_ptr<FrameStream> OpenCameraStream(const ImportCameraSpec& c, bool background) {
+  const std::string key = background ? "background" : c.video.empty() ? "images" : "video";
+  try {
+    if (background) return OpenStream(c.background, SourceKind::kAny);
+    return OpenStream(SourceOf(c), c.video.empty() ? SourceKind::kImages : SourceKind::kVideo);
+  } catch (const std::runtime_error& e) {
+    throw ConfigError(c.pointer + "/" + key, e.what());
+  }
+}
 
 // ---- Spec -------------------------------------------------------------------------------------
 
@@ -575,7 +592,8 @@ ImportResult ImportSequence(const ImportSpec& spec, const std::string& out_dir,
   std::vector<double> probe_fps;
   for (size_t c = 0; c < spec.cameras.size(); ++c) {
     const ImportCameraSpec& cam = spec.cameras[c];
-    auto stream = OpenStream(SourceOf(cam), false);
+    if (!cam.background.empty()) OpenCameraStream(cam, true);  // missing: say so before decoding
+    auto stream = OpenCameraStream(cam, false);
     probe_fps.push_back(stream->fps());
     cv::Mat frame;
     if (!stream->Next(&frame)) {
@@ -673,7 +691,7 @@ ImportResult ImportSequence(const ImportSpec& spec, const std::string& out_dir,
     for (size_t c = 0; c < spec.cameras.size(); ++c) {
       const ImportCameraSpec& cam = spec.cameras[c];
       CameraFrames& f = frames[c];
-      auto stream = OpenStream(SourceOf(cam), false);
+      auto stream = OpenCameraStream(cam, false);
       f.claimed = stream->claimed();
       fs::create_directories(fs::path(dir) / "images" / cam.name);
       for (int k = 0; spec.count < 0 || f.written < spec.count; ++k) {
@@ -753,13 +771,13 @@ ImportResult ImportSequence(const ImportSpec& spec, const std::string& out_dir,
         // Counted by decoding first, then the evenly spaced frames taken on a second pass.
         int decodable = 0;
         {
-          auto stream = OpenStream(cam.background, true);
+          auto stream = OpenCameraStream(cam, true);
           for (cv::Mat m; stream->Next(&m);) ++decodable;
         }
         if (decodable == 0)
           Fail(cam.background, "camera " + cam.name + ": no background frame decodes");
         const std::vector<int> pick = EvenlySpaced(decodable, spec.background_samples);
-        auto stream = OpenStream(cam.background, true);
+        auto stream = OpenCameraStream(cam, true);
         size_t next = 0;
         cv::Mat m;
         for (int k = 0; next < pick.size() && stream->Next(&m); ++k) {

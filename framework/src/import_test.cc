@@ -404,6 +404,17 @@ TEST_F(ImportTest, BadInputNamesTheFileCameraAndKey) {
       0u)
       << e;
   EXPECT_FALSE(fs::exists(Path("seq")));  // nothing half-written
+  // A missing video and background, at their JSON paths.
+  spec["cameras"][1] = {{"name", "C2"}, {"video", "nope.avi"}};
+  e = ErrorOf([&] { ImportSequence(ReadImportSpec(spec, dir_, "x"), Path("seq"), quiet); });
+  EXPECT_EQ(e.find("/cameras/1/video: " + Path("nope.avi") + ": missing video"), 0u) << e;
+  spec["cameras"][1] = {{"name", "C2"}, {"images", "nope"}};
+  e = ErrorOf([&] { ImportSequence(ReadImportSpec(spec, dir_, "x"), Path("seq"), quiet); });
+  EXPECT_EQ(e.find("/cameras/1/images: " + Path("nope") + ": missing image folder"), 0u) << e;
+  spec["cameras"][1] = {{"name", "C2"}, {"images", "c1"}, {"background", "none.png"}};
+  e = ErrorOf([&] { ImportSequence(ReadImportSpec(spec, dir_, "x"), Path("seq"), quiet); });
+  EXPECT_EQ(e.find("/cameras/1/background: " + Path("none.png") + ": missing image"), 0u) << e;
+  EXPECT_FALSE(fs::exists(Path("seq")));
   // Frames of another size than the calibration's.
   cv::Mat big;
   cv::resize(Scene(0), big, cv::Size(2 * kWidth, 2 * kHeight));
