@@ -532,6 +532,12 @@ ImportSpec ReadImportSpec(const Json& spec, const std::string& base_dir,
       ImportCameraSpec cam;
       cam.pointer = node.pointer();
       cam.name = RequiredString(&c, "name");
+      // The name becomes file and folder names of the sequence.
+      if (cam.name == "." || cam.name == ".." ||
+          cam.name.find_first_of("/\\") != std::string::npos) {
+        throw ConfigError(node.ChildPointer("name"),
+                          "'" + cam.name + "' cannot name files (no '/', '\\', '.' or '..')");
+      }
       if (!names.insert(cam.name).second) {
         throw ConfigError(node.ChildPointer("name"), "camera '" + cam.name + "' is given twice");
       }
@@ -659,7 +665,10 @@ ImportResult ImportSequence(const ImportSpec& spec, const std::string& out_dir,
                                                    "' is not in the calibration " + cal_name +
                                                    " (it has " + known + ")");
     }
-    const std::string where = cal_name + ": camera " + cam.name;
+    std::string where = cal_name + ": camera " + cam.name;
+    for (const auto& [name, path] : cal.files) {
+      if (name == cam.name) where = path + ": camera " + cam.name;  // HumanEva: its own file
+    }
     if (it->width > 0 && (it->width != width || it->height != height)) {
       Fail(where, "the calibration is for " + SizeText(it->width, it->height) +
                       " images, the frames (" + SourceOf(cam) + ") are " + SizeText(width, height));

@@ -385,6 +385,10 @@ TEST_F(ImportTest, BadInputNamesTheFileCameraAndKey) {
   e = ErrorOf([&] { ReadImportSpec(spec, dir_, "x"); });
   EXPECT_EQ(e.find("/cameras/0: needs exactly one of"), 0u) << e;
   spec = base;
+  spec["cameras"][0]["name"] = "../C1";
+  e = ErrorOf([&] { ReadImportSpec(spec, dir_, "x"); });
+  EXPECT_EQ(e.find("/cameras/0/name: '../C1' cannot name files"), 0u) << e;
+  spec = base;
   spec["frames"] = {{"stepp", 2}};
   e = ErrorOf([&] { ReadImportSpec(spec, dir_, "x"); });
   EXPECT_EQ(e.find("/frames/stepp: unknown key"), 0u) << e;
