@@ -36,8 +36,9 @@ struct FileCamera {
 
 // Looking at the file's origin from `eye` with the file's `up`; distortion as OpenCV orders it.
 FileCamera MakeFileCamera(const std::string& name, const Eigen::Vector3d& eye,
-                          const Eigen::Vector3d& up, double focal, const cv::Mat& dist) {
-  const Camera c = MakeLookAtCamera(name, eye, Eigen::Vector3d::Zero(), up, kWidth, kHeight, focal);
+                          const Eigen::Vector3d& up, double focal, const cv::Mat& dist,
+                          const Eigen::Vector3d& target = Eigen::Vector3d::Zero()) {
+  const Camera c = MakeLookAtCamera(name, eye, target, up, kWidth, kHeight, focal);
   FileCamera f;
   f.name = name;
   f.rmat = cv::Mat(3, 3, CV_64F);
@@ -145,9 +146,10 @@ class ImportTest : public ::testing::Test {
 TEST_F(ImportTest, CheckPictureOriginLandsWhereOpenCvProjectsIt) {
   const Eigen::Vector3d down_up(0, 0, -1);  // the file's up is -z
   const std::vector<FileCamera> cams = {
-      MakeFileCamera("C1", {3.0, -1.0, -1.6}, down_up, 150.0, Dist5()),
+      // Looking beside the origin, so that it projects off-centre, where the distortion acts.
+      MakeFileCamera("C1", {3.0, -1.0, -1.6}, down_up, 150.0, Dist5(), {0.4, -0.5, 0.0}),
       MakeFileCamera("C2", {-2.0, -2.5, -2.2}, down_up, 130.0,
-                     (cv::Mat_<double>(1, 4) << 0.1, -0.02, 0.0, 0.002))};
+                     (cv::Mat_<double>(1, 4) << 0.1, -0.02, 0.0, 0.002), {-0.5, 0.3, 0.0})};
   WriteOpenCv("calib.yml", cams, false);
   WriteImages("c1", {Scene(0), Scene(0)});
   WriteImages("c2", {Scene(1), Scene(1)});
@@ -169,6 +171,16 @@ TEST_F(ImportTest, CheckPictureOriginLandsWhereOpenCvProjectsIt) {
     cv::projectPoints(file_points, cams[c].rvec, cams[c].tvec, cams[c].k, cams[c].dist, expected);
     const CheckPictureGeometry g = ComputeCheckPicture(seq.cameras()[c]);
     ASSERT_TRUE(g.origin.has_value());
+    double worst = (*g.origin - Eigen::Vector2d(expected[0].x, expected[0].y)).norm();
+    for (int a = 0; a < 3; ++a) {
+      if (g.axis_tips[a]) {
+        worst = std::max(
+            worst,
+            (*g.axis_tips[a] - Eigen::Vector2d(expected[a + 1].x, expected[a + 1].y)).norm());
+      }
+    }
+    std::cout << cams[c].name << ": origin at (" << g.origin->x() << ", " << g.origin->y()
+              << ") px; largest distance to cv::projectPoints " << worst << " px\n";
     EXPECT_NEAR(g.origin->x(), expected[0].x, 0.01) << cams[c].name;
     EXPECT_NEAR(g.origin->y(), expected[0].y, 0.01) << cams[c].name;
     for (int a = 0; a < 3; ++a) {
