@@ -39,12 +39,14 @@ set(MOCAP_BODY_SOURCES
 set(MOCAP_TOOLS_SOURCES
   src/bvh.cc
   src/c3d.cc
+  src/calibration_import.cc
   src/dataset.cc
   src/humaneva.cc
   src/experiment.cc
   src/image_fit.cc
   src/initialization.cc
   src/ik.cc
+  src/import.cc
   src/manifest.cc
   src/motion_export.cc
   src/overlay.cc
@@ -106,7 +108,8 @@ mocap_add_layer(body SOURCES ${MOCAP_BODY_SOURCES}
 mocap_add_layer(tools SOURCES ${MOCAP_TOOLS_SOURCES}
   PUBLIC mocap_core mocap_vision mocap_body opencv_imgcodecs
   PRIVATE Ceres::ceres TBB::tbb Threads::Threads
-  opencv_videoio)  # HumanEva-I's .avi videos (humaneva.cc)
+  opencv_videoio  # HumanEva-I's .avi videos (humaneva.cc), imported recordings (import.cc)
+  opencv_calib3d)  # cv::Rodrigues of imported calibrations (calibration_import.cc)
 # The commit recorded in every result's provenance, read at build time (not at configure time,
 # which would go stale with every commit after it).
 set(MOCAP_GIT_HEADER ${CMAKE_CURRENT_BINARY_DIR}/generated/mocap_git_commit.h)
@@ -129,7 +132,8 @@ install(DIRECTORY include/mocap DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
 add_executable(mocap cli/main.cc cli/commands.cc cli/report.cc cli/bench.cc cli/bench_measure.cc
   cli/bench_scaling.cc
-  cli/motion_out.cc)
+  cli/motion_out.cc
+  cli/import.cc)
 target_link_libraries(mocap PRIVATE mocap_tools mocap_flags Boost::program_options TBB::tbb)
 file(RELATIVE_PATH MOCAP_LIB_FROM_BIN ${CMAKE_INSTALL_FULL_BINDIR} ${CMAKE_INSTALL_FULL_LIBDIR})
 set_target_properties(mocap PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
@@ -148,6 +152,7 @@ if(MOCAP_BUILD_TESTS)
     src/humaneva_test.cc
     src/initialization_test.cc
     src/ik_test.cc
+    src/import_test.cc
     src/metric_test.cc
     src/motion_export_test.cc
     src/observation_test.cc
@@ -161,5 +166,6 @@ if(MOCAP_BUILD_TESTS)
     src/skinned_mesh_test.cc
     src/synth_test.cc
     ${CMAKE_SOURCE_DIR}/plugins/models/cone_body/cone_body.cc  # a concrete body for synth_test
-    LIBS Ceres::ceres opencv_calib3d)  # calib3d: the reference projection of camera_test
+    LIBS Ceres::ceres opencv_calib3d  # calib3d: the reference projections of camera_test, import_test
+    opencv_videoio)  # import_test writes videos
 endif()
