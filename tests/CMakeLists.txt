@@ -41,6 +41,7 @@ mocap_add_test(integration_tests SOURCES
   motion_out_test.cc
   start_test.cc
   import_cli_test.cc
+  recording_test.cc
   LIBS ${CMAKE_DL_LIBS}
   opencv_videoio)  # humaneva_run_test writes a HumanEva-I .avi
 add_dependencies(integration_tests mocap_plugins ${MOCAP_FIXTURES} mocap)

@@ -39,19 +39,23 @@ struct Grid {
   }
 };
 
-// Foreground in every camera that sees the point, and seen by at least two.
-bool Occupied(const Eigen::Vector3d& p, const std::vector<Camera>& cameras,
-              const std::vector<cv::Mat>& masks) {
-  int seen = 0;
+// Seen by at least two cameras and foreground in every one of them, except one when three or
+// more see it: a hole in one view's foreground (hair against a dark wall, a face the colour of
+// the background) must not carve the head away.
+// Returns 0 (empty), 1 (occupied, one view missed) or 2 (occupied in every view).
+int Occupied(const Eigen::Vector3d& p, const std::vector<Camera>& cameras,
+             const std::vector<cv::Mat>& masks) {
+  int seen = 0, missed = 0;
   for (size_t c = 0; c < cameras.size(); ++c) {
     Eigen::Vector2d uv;
     if (!cameras[c].Project(p, &uv) || !cameras[c].Inside(uv)) continue;
     const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
     if (u < 0 || v < 0 || u >= masks[c].cols || v >= masks[c].rows) continue;
-    if (masks[c].at<unsigned char>(v, u) == 0) return false;
     ++seen;
+    if (masks[c].at<unsigned char>(v, u) == 0 && ++missed > 1) return 0;
   }
-  return seen >= 2;
+  if (seen - missed < 2 || (missed > 0 && seen < 3)) return 0;
+  return missed == 0 ? 2 : 1;
 }
 
 void Carve(Grid* g, const std::vector<Camera>& cameras, const std::vector<cv::Mat>& masks) {
@@ -59,7 +63,8 @@ void Carve(Grid* g, const std::vector<Camera>& cameras, const std::vector<cv::Ma
   for (int z = 0; z < g->nz; ++z) {
     for (int y = 0; y < g->ny; ++y) {
       for (int x = 0; x < g->nx; ++x) {
-        g->occupied[g->Index(x, y, z)] = Occupied(g->Centre(x, y, z), cameras, masks) ? 1 : 0;
+        g->occupied[g->Index(x, y, z)] =
+            static_cast<unsigned char>(Occupied(g->Centre(x, y, z), cameras, masks));
       }
     }
   }
@@ -382,6 +387,7 @@ VisualHull CarveVisualHull(const std::vector<Camera>& cameras,
   Carve(&f, cameras, foregrounds);
   for (int i : LargestBlob(f)) {
     hull.voxels.push_back(f.Centre(i % f.nx, (i / f.nx) % f.ny, i / (f.nx * f.ny)));
+    hull.unanimous.push_back(f.occupied[i] == 2);
   }
   if (hull.voxels.empty()) return hull;
   // The extent in z to a millimetre, not a voxel: from the top (bottom) cells' centres, the
@@ -395,7 +401,7 @@ VisualHull CarveVisualHull(const std::vector<Camera>& cameras,
     double in = inside.z(), out = outside_z;
     for (int k = 0; k < 10; ++k) {
       const double mid = 0.5 * (in + out);
-      if (Occupied({inside.x(), inside.y(), mid}, cameras, foregrounds)) {
+      if (Occupied({inside.x(), inside.y(), mid}, cameras, foregrounds) != 0) {
         in = mid;
       } else {
         out = mid;
@@ -451,9 +457,16 @@ SubjectEstimate EstimateSubject(const std::vector<VisualHull>& hulls, const std:
   Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
   Eigen::Vector2d mean = Eigen::Vector2d::Zero();
   int n = 0;
-  for (const auto& v : h0.voxels) {
-    if (v.z() < 0.6 * e.height_mm || v.z() > 0.85 * e.height_mm) continue;
-    mean += v.head<2>();
+  // Only cells every view agrees on: the ones a single view let in widen the cross-section
+  // along that view's direction.
+  auto in_band = [&](size_t i) {
+    const double z = h0.voxels[i].z() - h0.bottom_mm;
+    return z >= 0.6 * e.height_mm && z <= 0.85 * e.height_mm &&
+           (h0.unanimous.empty() || h0.unanimous[i]);
+  };
+  for (size_t i = 0; i < h0.voxels.size(); ++i) {
+    if (!in_band(i)) continue;
+    mean += h0.voxels[i].head<2>();
     ++n;
   }
   std::vector<double> headings;
@@ -468,9 +481,9 @@ SubjectEstimate EstimateSubject(const std::vector<VisualHull>& hulls, const std:
   }
   if (n >= 4) {
     mean /= n;
-    for (const auto& v : h0.voxels) {
-      if (v.z() < 0.6 * e.height_mm || v.z() > 0.85 * e.height_mm) continue;
-      const Eigen::Vector2d q = v.head<2>() - mean;
+    for (size_t i = 0; i < h0.voxels.size(); ++i) {
+      if (!in_band(i)) continue;
+      const Eigen::Vector2d q = h0.voxels[i].head<2>() - mean;
       cov += q * q.transpose();
     }
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);

@@ -83,10 +83,12 @@ State PostureTemplate(const BodyModel& model, const std::string& name);
 // than 100 mm apart connected, so that a hole across the waist does not cut off the legs), carved
 // on a grid of `voxel_mm` inside [centre +- area_mm]^2 x [0, max_height_mm] (first at 4 x voxel_mm
 // against foregrounds dilated by the coarse voxel's image size). A voxel is occupied when at least
-// two cameras see it and it is foreground in every camera that sees it. `foregrounds`: CV_8U,
+// two cameras see it and it is foreground in every camera that sees it but at most one (only when
+// three or more see it: one view's foreground hole does not carve it away). `foregrounds`: CV_8U,
 // nonzero on the person, one per camera, the camera's size.
 struct VisualHull {
   std::vector<Eigen::Vector3d> voxels;
+  std::vector<bool> unanimous;  // per voxel: foreground in every view that sees it
   double voxel_mm = 0;
   // The blob's highest and lowest occupied points (mm), found to ~0.03 voxel along the vertical
   // lines of its top and bottom cells.
