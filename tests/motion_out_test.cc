@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "mocap/bvh.h"
+#include "mocap/c3d.h"
 #include "mocap/config.h"
 #include "mocap/io.h"
 #include "mocap/motion_export.h"
@@ -166,10 +167,15 @@ TEST_F(MotionOut, ExportedBvhCsvTrcAndVideoHoldTheTrackedMotion) {
     EXPECT_EQ(frame.rows, 2 * 490);
   }
   EXPECT_EQ(decoded, 3);
-  // Nothing but the four files (no temporaries left).
+  // The C3D: the 15 joints of every frame, at the sequence's rate.
+  const C3dData c3d = ReadC3d(out + "/tiny.c3d");
+  ASSERT_EQ(c3d.frames.size(), 3u);
+  ASSERT_EQ(c3d.PointCount(), kNumJoints);
+  EXPECT_LT((c3d.frames[2].col(1) - pelvis).norm(), 1e-3);
+  // Nothing but the five files (no temporaries left).
   int files = 0;
   for (const auto& f : fs::directory_iterator(out)) files += f.path().filename() != "log";
-  EXPECT_EQ(files, 4);
+  EXPECT_EQ(files, 5);
 }
 
 TEST_F(MotionOut, AnUnreadableFrameNamesItAndLeavesNoVideo) {

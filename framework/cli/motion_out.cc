@@ -234,27 +234,28 @@ int Export(const std::vector<std::string>& args) {
   desc.add_options()("result", po::value(&results)->required()->composing(),
                      "a run folder (OUT/<run>) or a results folder (every run in it)")(
       "out", po::value(&out)->required(), "output folder")(
-      "formats", po::value(&formats_text)->default_value("bvh,csv,trc,video"),
-      "comma-separated: bvh, csv, trc, video");
+      "formats", po::value(&formats_text)->default_value("bvh,csv,trc,c3d,video"),
+      "comma-separated: bvh, csv, trc, c3d, video");
   common.Add(&desc);
   po::positional_options_description pos;
   pos.add("result", -1);
   po::variables_map vm;
   if (!Parse(args, desc, pos, &vm,
-             "usage: mocap export RESULT... --out DIR [--formats bvh,csv,trc,video]\n"
+             "usage: mocap export RESULT... --out DIR [--formats bvh,csv,trc,c3d,video]\n"
              "Writes, per run: DIR/<run>.bvh (the tracked body's hierarchy and motion, mm, y up; "
              "Blender: File > Import > Motion Capture, scale 0.001), DIR/<run>_joints.csv (15 "
              "joints and 20 endpoints, mm, world z up), DIR/<run>.trc (the 15 joints as OpenSim "
-             "markers, mm, y up) and DIR/<run>_overlay.avi (MJPG, the model over every view)."))
+             "markers, mm, y up), DIR/<run>.c3d (the 15 joints as C3D points, float, mm, z up) "
+             "and DIR/<run>_overlay.avi (MJPG, the model over every view)."))
     return 0;
   std::set<std::string> formats;
   for (const auto& f : SplitCsv(formats_text)) {
-    if (f != "bvh" && f != "csv" && f != "trc" && f != "video") {
-      throw po::error("--formats: unknown format \"" + f + "\" (bvh, csv, trc, video)");
+    if (f != "bvh" && f != "csv" && f != "trc" && f != "c3d" && f != "video") {
+      throw po::error("--formats: unknown format \"" + f + "\" (bvh, csv, trc, c3d, video)");
     }
     formats.insert(f);
   }
-  if (formats.empty()) throw po::error("--formats: none given (bvh, csv, trc, video)");
+  if (formats.empty()) throw po::error("--formats: none given (bvh, csv, trc, c3d, video)");
   std::vector<std::string> runs;
   for (const auto& r : results) {
     if (IsRunFolder(r)) {
@@ -293,6 +294,10 @@ int Export(const std::vector<std::string>& args) {
     if (formats.count("trc")) {
       WriteFileAtomic(base + ".trc", TrcText(r.motion, name + ".trc"));
       wrote(base + ".trc");
+    }
+    if (formats.count("c3d")) {
+      WriteC3d(base + ".c3d", MotionC3d(r.motion), C3dWriteOptions{});
+      wrote(base + ".c3d");
     }
     if (formats.count("video")) {
       WriteOverlayVideo(base + "_overlay.avi", *r.sequence, r.motion);

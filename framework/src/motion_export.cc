@@ -303,6 +303,21 @@ std::string TrcText(const Motion& motion, const std::string& file_name) {
   return out.str();
 }
 
+C3dData MotionC3d(const Motion& motion) {
+  CheckMotion(motion);
+  C3dData d;
+  for (int j = 0; j < kNumJoints; ++j) d.labels.push_back(JointName(j));
+  d.rate_hz = motion.fps;
+  d.first_frame = motion.frames.empty() ? 1 : motion.frames.front() + 1;
+  for (const State& x : motion.states) {
+    Eigen::Matrix3Xd points(3, kNumJoints);
+    const auto joints = VirtualJoints(motion.model->ComputeEndpoints(x));
+    for (int j = 0; j < kNumJoints; ++j) points.col(j) = joints[j];
+    d.frames.push_back(std::move(points));
+  }
+  return d;
+}
+
 cv::Mat DrawModel(const cv::Mat& image, const Camera& camera, const BodyModel& model,
                   const State& state, const std::string& label) {
   cv::Mat img = image.clone();

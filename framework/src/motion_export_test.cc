@@ -1,9 +1,10 @@
-// Motion export: BVH read back by the project's own reader, CSV and TRC parsed back.
+// Motion export: BVH read back by the project's own reader, CSV, TRC and C3D parsed back.
 #include "mocap/motion_export.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <sstream>
 
@@ -193,6 +194,27 @@ TEST(Trc, ParsesBackWithHeaderMarkersAndValues) {
       EXPECT_NEAR(std::stod(row[4 + 3 * j]), joints[j].x(), 5e-4);
     }
   }
+}
+
+TEST(C3dExport, ReadsBackAsTheJointsAtTheRateAndFirstFrame) {
+  const Motion m = TestMotion(true, 6, 9);
+  const std::string path = ::testing::TempDir() + "/mocap_motion_export_test.c3d";
+  WriteC3d(path, MotionC3d(m), C3dWriteOptions{});
+  const C3dData d = ReadC3d(path);
+  std::remove(path.c_str());
+  ASSERT_EQ(d.PointCount(), kNumJoints);
+  for (int j = 0; j < kNumJoints; ++j) EXPECT_EQ(d.labels[j], JointName(j));
+  EXPECT_DOUBLE_EQ(d.rate_hz, 60.0);
+  EXPECT_EQ(d.first_frame, m.frames.front() + 1);
+  ASSERT_EQ(d.frames.size(), m.states.size());
+  double worst = 0;
+  for (size_t k = 0; k < m.states.size(); ++k) {
+    const auto joints = VirtualJoints(m.model->ComputeEndpoints(m.states[k]));
+    for (int j = 0; j < kNumJoints; ++j) {
+      worst = std::max(worst, (d.frames[k].col(j) - joints[j]).norm());
+    }
+  }
+  EXPECT_LT(worst, 1e-3);  // float32 of positions within a few metres: world mm, z up as ours
 }
 
 TEST(MotionExport, RefusesStatesOfTheWrongSize) {

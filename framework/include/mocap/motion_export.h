@@ -11,6 +11,7 @@
 
 #include "mocap/body_model.h"
 #include "mocap/bvh.h"
+#include "mocap/c3d.h"
 #include "mocap/camera.h"
 #include "mocap/config.h"
 #include "mocap/metric.h"
@@ -61,6 +62,12 @@ std::string JointsCsvText(const Motion& motion);
 // from 1, the 15 virtual joints as markers in world mm (3 decimals). `file_name` is the name
 // written on the first line.
 std::string TrcText(const Motion& motion, const std::string& file_name);
+
+// C3D (the motion-capture labs' binary format; c3d.h writes it): the 15 virtual joints as points
+// labelled by JointName, in world mm with z up (Vicon's convention, so no axis change), float32,
+// POINT:RATE the sequence's fps, the first frame the sequence's first frame + 1 (C3D counts from
+// 1). Write it with WriteC3d.
+C3dData MotionC3d(const Motion& motion);
 
 // The model drawn over a camera's image: its contour fragments coloured by link (as overlay.h
 // draws them), the segments between the endpoints in link colours and the 15 virtual joints as
