@@ -5,6 +5,7 @@
 // against the known truth compared with the same walk tracked from the true start.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/core/persistence.hpp>
@@ -25,10 +26,11 @@ const std::string kMocap = std::string(MOCAP_BINARY_DIR) + "/bin/mocap";
 const std::string kPlugins = std::string(" --plugin-dir ") + MOCAP_PLUGIN_DIR;
 constexpr int kFrames = 12;
 
-Json Manifest(const std::string& data, const std::string& out) {
+Json Manifest(const std::string& data, const std::string& out, int seed) {
   return Json::parse(R"({
     "name": "recording",
-    "seed": 3,
+    "seed": )" + std::to_string(seed) +
+                     R"(,
     "dataset": {"path": ")" +
                      data + R"("},
     "model": {"type": "cone_body"},
@@ -54,9 +56,13 @@ TEST(RecordingEndToEnd, ImportedAndInitialisedAutomaticallyItTracksAsFromTheTrut
   auto registry = testing::BuildTreeRegistry();
   const Json empty = Json::object();
   auto model = registry->CreateModel("cone_body", ConfigNode(empty, "/o"), "/t");
+  // MOCAP_RECORDING_SYNTH_SEED and MOCAP_RECORDING_SEED (the tracker's) re-measure the same
+  // comparison on other sequences and seeds (docs/method.md §5f lists what they gave).
+  const char* synth_seed = std::getenv("MOCAP_RECORDING_SYNTH_SEED");
+  const char* run_seed = std::getenv("MOCAP_RECORDING_SEED");
   SynthOptions so;
   so.frames = kFrames;
-  so.seed = 8;
+  so.seed = synth_seed ? std::atoi(synth_seed) : 8;
   const std::string synth = dir + "/synth";
   SynthesizeInPlace(*model, so, synth, nullptr, {}, [] { return false; });
   const SequenceReader truth(synth);
@@ -106,14 +112,15 @@ TEST(RecordingEndToEnd, ImportedAndInitialisedAutomaticallyItTracksAsFromTheTrut
   EXPECT_FALSE(imported.has_ground_truth());
 
   // Without ground truth and without a start, `check` names what is missing.
-  Json m = Manifest(dir + "/seq", dir + "/out_auto");
+  const int seed = run_seed ? std::atoi(run_seed) : 3;
+  Json m = Manifest(dir + "/seq", dir + "/out_auto", seed);
   WriteFileAtomic(dir + "/no_start.json", m.dump(2));
   EXPECT_EQ(testing::Shell(kMocap + " check " + dir + "/no_start.json" + kPlugins, log), 1);
   EXPECT_NE(ReadFile(log).find("give a starting pose in /start/pose"), std::string::npos)
       << ReadFile(log);
 
   // Tracked from the truth (the synthesized sequence), and imported + automatic.
-  WriteFileAtomic(dir + "/truth.json", Manifest(synth, dir + "/out_truth").dump(2));
+  WriteFileAtomic(dir + "/truth.json", Manifest(synth, dir + "/out_truth", seed).dump(2));
   ASSERT_EQ(testing::Shell(kMocap + " run " + dir + "/truth.json --threads 2" + kPlugins, log), 0)
       << ReadFile(log);
   m["start"] = {{"method", "auto"}};

@@ -316,6 +316,12 @@ TEST(Decomposition, MarginalCostsFollowTheKinematicChain) {
   EXPECT_EQ(psi(0, 0), 1 + 2 + 4 + 16 + 64 + 256);
   // left lower arm (3): itself + left upper arm (2) + torso (0), raw.
   EXPECT_EQ(psi(0, 3), 8 + 4 + 1);
+  // With the whole limb chains the torso's cost is every link's: all bits.
+  o.torso_chains = true;
+  const Eigen::MatrixXd chains = MarginalCosts(*f.model, phi, o);
+  EXPECT_EQ(chains(0, 0), std::pow(2.0, L) - 1);
+  EXPECT_EQ(chains(0, 3), 8 + 4 + 1);  // the limbs' own costs are unchanged
+  o.torso_chains = false;
   o.chain = false;
   o.augment_torso = false;
   EXPECT_EQ(MarginalCosts(*f.model, phi, o), phi);

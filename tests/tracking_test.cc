@@ -1,6 +1,10 @@
 // The tracking loop on a synthetic walk: a start that is deliberately wrong is recovered within a
-// few frames, with the fixed first-layer spread and with the one that follows the motion.
+// few frames, with the fixed first-layer spread and with the one that follows the motion; the
+// recovery searches a costly frame again against the recent or the first frames.
 #include <gtest/gtest.h>
+
+#include <iostream>
+#include <opencv2/core.hpp>
 
 #include "mocap/metric.h"
 #include "mocap/sequence.h"
@@ -10,6 +14,8 @@
 
 namespace mocap {
 namespace {
+
+using testing::ErrorOf;
 
 struct WalkFixture {
   std::unique_ptr<PluginRegistry> registry = testing::BuildTreeRegistry();
@@ -74,6 +80,55 @@ TEST(Tracking, AWrongStartIsRecoveredWithinAFewFrames) {
   const double truth_start =
       w.TrackFrom(seq.states()[0], following, {{"type", "damped_velocity"}, {"damping", 0.5}});
   EXPECT_LT(recovered, truth_start + 10.0) << "from the true start: " << truth_start << " mm";
+}
+
+// The recovery: a frame that costs clearly more than the reference frames is searched again. The
+// reference is the recent frames, or (reference "first") the first frames, kept: a cost that
+// climbs slowly stays near the recent median but leaves the first frames' behind.
+TEST(Tracking, ACostlyFrameIsSearchedAgainAgainstTheChosenReference) {
+  WalkFixture w;
+  SequenceReader seq(w.dir);
+  auto recovered_frames = [&](const Json& recovery, double degrade_per_frame) {
+    const Json run = {
+        {"model", {{"type", "cone_body"}}},
+        {"likelihood", {{"type", "ocm"}}},
+        {"search", {{{"type", "isa"}, {"options", {{"layers", 3}, {"particles", 20}}}}}},
+        {"recovery", recovery}};
+    Tracker tracker(*w.registry, run, Json::object(), 3);
+    tracker.StartSequence(seq.cameras(), seq.Backgrounds());
+    tracker.Start(seq.states()[0]);
+    std::vector<int> out;
+    for (int f = 0; f < seq.header().frame_count; ++f) {
+      // From frame 3 on, more and more of the person is hidden behind a grey bar in every view:
+      // the cost of any pose climbs a little each frame.
+      std::vector<cv::Mat> images = seq.Images(f);
+      if (f >= 3) {
+        for (cv::Mat& img : images) {
+          const int rows = std::min(img.rows, static_cast<int>((f - 2) * degrade_per_frame));
+          img.rowRange(0, rows).setTo(cv::Scalar(128, 128, 128));
+        }
+      }
+      if (tracker.Track(f, images).recovered) out.push_back(f);
+    }
+    return out;
+  };
+  const Json first = {{"cost_ratio", 1.1}, {"window", 3}, {"reference", "first"}};
+  const Json recent = {{"cost_ratio", 1.1}, {"window", 3}};
+  // Frames 0-2 are the reference; nothing is searched again while they are being collected.
+  const std::vector<int> with_first = recovered_frames(first, 20);
+  ASSERT_FALSE(with_first.empty());
+  EXPECT_GE(with_first.front(), 3);
+  // Against the first frames, the slowly hidden person keeps triggering; against the recent
+  // ones, which climb with it, fewer frames do.
+  const std::vector<int> with_recent = recovered_frames(recent, 20);
+  std::cout << "frames searched again: " << with_first.size() << " against the first frames, "
+            << with_recent.size() << " against the recent ones\n";
+  EXPECT_GT(with_first.size(), with_recent.size());
+  EXPECT_NE(ErrorOf([] {
+              const Json bad = {{"reference", "median"}};
+              ReadRecoveryOptions(ConfigNode(bad, "/recovery"));
+            }).find("/recovery/reference"),
+            std::string::npos);
 }
 
 }  // namespace

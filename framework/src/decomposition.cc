@@ -9,7 +9,7 @@ Eigen::MatrixXd MarginalCosts(const BodyModel& model, const Eigen::MatrixXd& phi
   Eigen::MatrixXd tilde = phi;
   if (options.augment_torso) {
     for (int l = 0; l < L; ++l) {
-      if (links[l].parent == 0) tilde.col(0) += phi.col(l);
+      if (links[l].parent == 0 || (options.torso_chains && l > 0)) tilde.col(0) += phi.col(l);
     }
   }
   if (!options.chain) return tilde;

@@ -77,6 +77,7 @@ RecoveryOptions ReadRecoveryOptions(const ConfigNode& block) {
   o.cost_ratio = r.Double("cost_ratio", o.cost_ratio, 1.0, 100);
   o.spread = r.Double("spread", o.spread, 1.0, 100);
   o.window = r.Int("window", o.window, 1, 1000);
+  o.reference_first = r.Choice("reference", "recent", {"recent", "first"}) == "first";
   r.Finish();
   return o;
 }
@@ -168,7 +169,12 @@ FrameEstimate Tracker::Search() {
         }
       }
     }
-    recent_costs_.push_back(out.cost);
+    // "first" keeps the costs of the first `window` frames as the reference: a track that
+    // drifts away costs a little more every frame, which a sliding median follows and never
+    // flags.
+    if (!recovery_.reference_first || static_cast<int>(recent_costs_.size()) < recovery_.window) {
+      recent_costs_.push_back(out.cost);
+    }
     if (static_cast<int>(recent_costs_.size()) > recovery_.window) {
       recent_costs_.erase(recent_costs_.begin());
     }

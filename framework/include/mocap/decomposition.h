@@ -10,6 +10,10 @@ struct MarginalOptions {
   // phi~_torso = phi_torso + the costs of the links attached to the torso (head, upper arms,
   // upper legs): the paper's fix for the weakly constrained torso (§4).
   bool augment_torso = true;
+  // With augment_torso: phi~_torso adds every link's cost, the whole limb chains (the torso moves
+  // all of them, so that its samples are weighted by the full pose's fit, not only by its
+  // children's), instead of the attached links only.
+  bool torso_chains = false;
   // chain: psi_i = phi~_i + sum over ancestors a of phi_a, the negative log joint along the
   // root-to-i chain (Monte Carlo marginalisation, Eq. 2). conditional: psi_i = phi~_i.
   bool chain = true;

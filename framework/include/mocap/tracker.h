@@ -37,6 +37,9 @@ struct RecoveryOptions {
   double cost_ratio = 1.25;
   double spread = 2.0;
   int window = 10;
+  // "reference": "recent" (the last `window` frames) or "first" (the first `window` frames of
+  // the sequence, kept: a slow drift raises the cost above them, never above the recent ones).
+  bool reference_first = false;
 };
 // Reads /recovery; errors name its JSON path.
 RecoveryOptions ReadRecoveryOptions(const ConfigNode& block);

@@ -83,9 +83,15 @@ AnnealingOptions ReadOptions(const ConfigNode& node) {
     o.per_subspace_beta =
         r.Choice("beta", "per_subspace", {"per_subspace", "shared"}) == "per_subspace";
     o.marginal.augment_torso = r.Bool("augment_torso", o.marginal.augment_torso);
+    o.marginal.torso_chains = r.Bool("torso_chains", o.marginal.torso_chains);
+    if (o.marginal.torso_chains && !o.marginal.augment_torso) {
+      throw ConfigError(r.node().ChildPointer("torso_chains"),
+                        "needs augment_torso (the chains are what the torso is augmented with)");
+    }
     o.marginal.chain = r.Choice("marginal", "chain", {"chain", "conditional"}) == "chain";
   } else {
-    for (const char* key : {"beta", "augment_torso", "marginal"}) refuse(key, "hd_isa and hd_apf");
+    for (const char* key : {"beta", "augment_torso", "torso_chains", "marginal"})
+      refuse(key, "hd_isa and hd_apf");
   }
   r.Finish();
   return o;
@@ -262,7 +268,8 @@ class AnnealingSearch final : public SearchStage {
   "covariance (block): full | block | diagonal\n" \
   "beta (per_subspace): per_subspace | shared\n"  \
   "marginal (chain): chain | conditional\n"       \
-  "augment_torso (true): the torso's marginal cost includes its children's"
+  "augment_torso (true): the torso's marginal cost includes its children's\n" \
+  "torso_chains (false): ... and every link's, the whole limb chains"
 #elif MOCAP_ANNEALING_ISA
 #define MOCAP_VARIANT_HELP "covariance (diagonal): full | block | diagonal"
 #else
