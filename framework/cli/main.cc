@@ -20,7 +20,7 @@ const char* kUsage =
     "usage: mocap <command> [options]   (mocap <command> --help for each)\n"
     "\n"
     "commands:\n"
-    "  run MANIFEST      track the manifest's sequence(s) and evaluate against ground truth\n"
+    "  run MANIFEST      track the manifest's sequence(s); errors against ground truth when it exists\n"
     "  check MANIFEST    validate a manifest and every plugin block; runs nothing\n"
     "  synth [CONFIG]    write a synthetic multi-view sequence (--out DIR)\n"
     "  plugins           list the plugins found, with kind, file and options\n"
