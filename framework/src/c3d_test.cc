@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "mocap/io.h"
+#include "test_errors.h"
 
 namespace mocap {
 namespace {
@@ -19,14 +20,7 @@ std::string Scratch(const std::string& name) {
   return dir + "/" + name;
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::ErrorOf;
 
 // Values that both formats hold exactly: multiples of 0.25 mm within int16 x 0.25.
 C3dData Sample() {

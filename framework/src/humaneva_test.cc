@@ -8,6 +8,7 @@
 
 #include "mocap/io.h"
 #include "mocap/metric.h"
+#include "test_errors.h"
 
 namespace mocap::humaneva {
 namespace {
@@ -23,14 +24,7 @@ std::string FreshDir(const std::string& name) {
   return dir;
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::ErrorOf;
 
 // ---- .ofs and sync ------------------------------------------------------------------------------
 

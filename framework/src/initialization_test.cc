@@ -7,6 +7,7 @@
 #include "mocap/image_fit.h"
 #include "mocap/render.h"
 #include "mocap/skeleton.h"
+#include "test_errors.h"
 
 // The cone body plugin is compiled into this test; this is its exported factory (plugin.h).
 extern "C" mocap::BodyModel* mocap_create_BodyModel(const mocap::ConfigNode& options);
@@ -18,14 +19,7 @@ std::unique_ptr<BodyModel> MakeConeBody(const Json& options = Json::object()) {
   return std::unique_ptr<BodyModel>(mocap_create_BodyModel(ConfigNode(options, "/model/options")));
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::ErrorOf;
 
 // Four cameras on a 4 m circle round (1000, -500), 1.6 m up, looking at the rig's centre.
 std::vector<Camera> Rig() {
