@@ -121,9 +121,15 @@ TEST(Tracking, ACostlyFrameIsSearchedAgainAgainstTheChosenReference) {
   // Against the first frames, the slowly hidden person keeps triggering; against the recent
   // ones, which climb with it, fewer frames do.
   const std::vector<int> with_recent = recovered_frames(recent, 20);
+  // Watching each link's own cost as well sees at least as many frames here.
+  Json per_link = first;
+  per_link["per_link"] = true;
+  const std::vector<int> with_links = recovered_frames(per_link, 20);
   std::cout << "frames searched again: " << with_first.size() << " against the first frames, "
-            << with_recent.size() << " against the recent ones\n";
+            << with_recent.size() << " against the recent ones, " << with_links.size()
+            << " against the first frames per link\n";
   EXPECT_GT(with_first.size(), with_recent.size());
+  EXPECT_GE(with_links.size(), with_first.size());
   EXPECT_NE(ErrorOf([] {
               const Json bad = {{"reference", "median"}};
               ReadRecoveryOptions(ConfigNode(bad, "/recovery"));

@@ -78,6 +78,7 @@ RecoveryOptions ReadRecoveryOptions(const ConfigNode& block) {
   o.spread = r.Double("spread", o.spread, 1.0, 100);
   o.window = r.Int("window", o.window, 1, 1000);
   o.reference_first = r.Choice("reference", "recent", {"recent", "first"}) == "first";
+  o.per_link = r.Bool("per_link", o.per_link);
   r.Finish();
   return o;
 }
@@ -153,11 +154,22 @@ FrameEstimate Tracker::Search() {
     CostBatch c;
     context_->Evaluate({x}, &c);
     out.cost = c.total[0];
+    // The figures compared: psi, and with per_link every link's own cost phi_l (Eq. 7).
+    Eigen::VectorXd costs(1 + (recovery_.per_link ? c.link.cols() : 0));
+    costs[0] = out.cost;
+    for (int l = 1; l < costs.size(); ++l) costs[l] = c.link(0, l - 1);
     if (static_cast<int>(recent_costs_.size()) >= std::min(3, recovery_.window)) {
-      std::vector<double> sorted = recent_costs_;
-      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-      const double median = sorted[sorted.size() / 2];
-      if (out.cost > recovery_.cost_ratio * median) {
+      bool jumped = false;
+      for (int k = 0; k < costs.size() && !jumped; ++k) {
+        std::vector<double> sorted;
+        for (const Eigen::VectorXd& r : recent_costs_) {
+          if (k < r.size()) sorted.push_back(r[k]);
+        }
+        if (sorted.empty()) continue;
+        std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+        jumped = costs[k] > recovery_.cost_ratio * sorted[sorted.size() / 2];
+      }
+      if (jumped) {
         context_->SetSpreadScale(recovery_.spread);
         State retry = run_stages();
         context_->SetSpreadScale(1.0);
@@ -166,6 +178,8 @@ FrameEstimate Tracker::Search() {
         if (c.total[0] < out.cost) {
           x = std::move(retry);
           out.cost = c.total[0];
+          costs[0] = out.cost;
+          for (int l = 1; l < costs.size(); ++l) costs[l] = c.link(0, l - 1);
         }
       }
     }
@@ -173,7 +187,7 @@ FrameEstimate Tracker::Search() {
     // drifts away costs a little more every frame, which a sliding median follows and never
     // flags.
     if (!recovery_.reference_first || static_cast<int>(recent_costs_.size()) < recovery_.window) {
-      recent_costs_.push_back(out.cost);
+      recent_costs_.push_back(costs);
     }
     if (static_cast<int>(recent_costs_.size()) > recovery_.window) {
       recent_costs_.erase(recent_costs_.begin());

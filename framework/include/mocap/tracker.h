@@ -40,6 +40,10 @@ struct RecoveryOptions {
   // "reference": "recent" (the last `window` frames) or "first" (the first `window` frames of
   // the sequence, kept: a slow drift raises the cost above them, never above the recent ones).
   bool reference_first = false;
+  // "per_link": also search again when one link's own cost phi_l (Eq. 7; likelihoods that
+  // decompose) exceeds cost_ratio times its median over the reference frames: a lost forearm
+  // raises its own cost a lot and psi, the mean over all fragments, a little.
+  bool per_link = false;
 };
 // Reads /recovery; errors name its JSON path.
 RecoveryOptions ReadRecoveryOptions(const ConfigNode& block);
@@ -95,8 +99,9 @@ class Tracker {
   std::vector<std::string> stage_types_;
   std::unique_ptr<Prediction> prediction_;
   RecoveryOptions recovery_;
-  std::vector<double> recent_costs_;  // psi of the last frames' estimates (recovery)
-  State last_estimate_;               // for SearchContext::recent_motion
+  // psi (and with per_link each phi_l) of the reference frames' estimates (recovery)
+  std::vector<Eigen::VectorXd> recent_costs_;
+  State last_estimate_;  // for SearchContext::recent_motion
   std::unique_ptr<SearchContext> context_;
   std::int64_t samples_per_frame_ = 0;
   int num_cameras_ = -1;
