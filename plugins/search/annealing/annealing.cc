@@ -264,10 +264,10 @@ class AnnealingSearch final : public SearchStage {
 #define MOCAP_ALPHA_HELP "alpha (0.5): survival-rate target ESS/N of each layer's weights\n"
 #endif
 #if MOCAP_ANNEALING_DECOMPOSED
-#define MOCAP_VARIANT_HELP                        \
-  "covariance (block): full | block | diagonal\n" \
-  "beta (per_subspace): per_subspace | shared\n"  \
-  "marginal (chain): chain | conditional\n"       \
+#define MOCAP_VARIANT_HELP                                                    \
+  "covariance (block): full | block | diagonal\n"                             \
+  "beta (per_subspace): per_subspace | shared\n"                              \
+  "marginal (chain): chain | conditional\n"                                   \
   "augment_torso (true): the torso's marginal cost includes its children's\n" \
   "torso_chains (false): ... and every link's, the whole limb chains"
 #elif MOCAP_ANNEALING_ISA
