@@ -23,7 +23,10 @@ cmake -S "$tmp/src" -B "$tmp/example_build" -DCMAKE_BUILD_TYPE=Release \
 cmake --build "$tmp/example_build" > "$tmp/build.log" 2>&1 || { cat "$tmp/build.log"; exit 1; }
 
 "$prefix/bin/mocap" --version
-"$prefix/bin/mocap" plugins --plugin-dir "$tmp/example_build" | grep -q "^likelihood ocm_lite$" \
+# The listing is read whole first: `mocap plugins | grep -q` under pipefail fails when grep stops
+# reading at the match while mocap is still writing (SIGPIPE), once the listing passes a buffer.
+listing="$("$prefix/bin/mocap" plugins --plugin-dir "$tmp/example_build")"
+grep -q "^likelihood ocm_lite$" <<< "$listing" \
   || { echo "build_and_run: mocap plugins does not list ocm_lite" >&2; exit 1; }
 # The dataset is synthesized into the working directory: run in the temporary folder.
 (cd "$tmp" && MOCAP_PLUGIN_PATH= "$prefix/bin/mocap" run "$tmp/src/example.json" \
