@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 
+#include "../framework/src/test_errors.h"  // ErrorOf, shared with the framework tests
 #include "mocap/body_model.h"
 #include "mocap/likelihood.h"
 #include "mocap/registry.h"
@@ -14,16 +15,6 @@
 #include "mocap/synth.h"
 
 namespace mocap::testing {
-
-// The message of whatever `f` throws ("" when it throws nothing).
-inline std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
-}
 
 // The registry over the build tree's plugins.
 inline std::unique_ptr<PluginRegistry> BuildTreeRegistry() {
