@@ -30,12 +30,12 @@ std::string PlusMinus(const ErrorStats& s) {
   return buf;
 }
 
-// A mean of per-run figures to one decimal, or "-" when no run has it.
-std::string FrameStd(const std::vector<double>& v) {
+// The mean of per-run figures to `precision` decimals, or "-" when no run has the figure.
+std::string MeanOrDash(const std::vector<double>& v, int precision) {
   const ErrorStats s = Summarize(v);
   if (s.count == 0) return "-";
   char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.1f", s.mean);
+  std::snprintf(buf, sizeof(buf), "%.*f", precision, s.mean);
   return buf;
 }
 
@@ -402,17 +402,9 @@ int Report(const std::vector<std::string>& args) {
     std::cout << std::left << std::setw(22) << seq << std::setw(22) << config << std::right
               << std::setw(5) << g.abs.size() << std::setw(9) << g.samples
               << std::setw(abs.count ? 17 : 16) << PlusMinus(abs) << std::setw(11) << std::fixed
-              << std::setprecision(1) << FrameStd(g.abs_std) << std::setw(rel.count ? 17 : 16)
-              << PlusMinus(rel) << std::setw(11) << FrameStd(g.rel_std) << std::setw(9)
+              << std::setprecision(1) << MeanOrDash(g.abs_std, 1) << std::setw(rel.count ? 17 : 16)
+              << PlusMinus(rel) << std::setw(11) << MeanOrDash(g.rel_std, 1) << std::setw(9)
               << std::setprecision(2) << Summarize(g.secs).mean << "\n";
-  };
-  // A mean, or "-" when no run has the figure.
-  auto mean_or_dash = [](const std::vector<double>& v, int precision) {
-    const ErrorStats s = Summarize(v);
-    if (s.count == 0) return std::string("-");
-    char buf[32];
-    std::snprintf(buf, sizeof(buf), "%.*f", precision, s.mean);
-    return std::string(buf);
   };
   for (const auto& [seq, configs] : table) {
     for (const auto& c : config_order) {
@@ -448,9 +440,9 @@ int Report(const std::vector<std::string>& args) {
             << "\n";
   auto fit_row = [&](const std::string& seq, const std::string& config, const Group& g) {
     std::cout << std::left << std::setw(22) << seq << std::setw(22) << config << std::right
-              << std::setw(5) << g.abs.size() << std::setw(9) << mean_or_dash(g.overlap, 3)
-              << std::setw(13) << mean_or_dash(g.jitter, 1) << std::setw(9)
-              << mean_or_dash(g.cost, 3) << "\n";
+              << std::setw(5) << g.abs.size() << std::setw(9) << MeanOrDash(g.overlap, 3)
+              << std::setw(13) << MeanOrDash(g.jitter, 1) << std::setw(9) << MeanOrDash(g.cost, 3)
+              << "\n";
   };
   for (const auto& [seq, configs] : table) {
     for (const auto& c : config_order) {

@@ -75,10 +75,12 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   // the dimensions scaled to the visual hull's height.
   Json model_options = SubjectModelOptions(OptionsOf(m["model"]), seq);
   auto tracker = std::make_unique<Tracker>(registry, m, model_options, run.seed);
+  // Read once: the tracker (twice with the automatic start) and the visual hull share them.
+  const std::vector<cv::Mat> backgrounds = seq.Backgrounds(), masks = seq.Masks();
   SubjectEstimate subject;
   std::string dimensions_note;
   if (method == StartMethod::kAuto) {
-    subject = EstimateSubject(seq, first, start.automatic);
+    subject = EstimateSubject(seq, first, backgrounds, masks, start.automatic);
     if (start.automatic.estimate_dimensions) {
       const Json scaled = ScaledDimensionOptions(model_options, tracker->model(), subject.height_mm,
                                                  &dimensions_note);
@@ -90,7 +92,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
     if (!options.quiet && !dimensions_note.empty())
       LogLine("[" + run.name + "] " + dimensions_note);
   }
-  tracker->StartSequence(seq.cameras(), seq.Backgrounds(), seq.Masks());
+  tracker->StartSequence(seq.cameras(), backgrounds, masks);
   std::string init_source;  // the true state, IK of the true endpoints, /start/pose, or auto
   State init;
   if (method == StartMethod::kTruth) {
@@ -103,7 +105,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
     if (!options.quiet) LogLine("[" + run.name + "] " + init_source);
     // Tracking draws the same random numbers as from any other start: a fresh tracker.
     tracker = std::make_unique<Tracker>(registry, m, model_options, run.seed);
-    tracker->StartSequence(seq.cameras(), seq.Backgrounds(), seq.Masks());
+    tracker->StartSequence(seq.cameras(), backgrounds, masks);
   }
   const BodyModel& model = tracker->model();
   tracker->Start(init, init_source);

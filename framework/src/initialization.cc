@@ -539,10 +539,9 @@ Json ScaledDimensionOptions(const Json& options, const BodyModel& model, double 
   return out;
 }
 
-std::vector<cv::Mat> HullForegrounds(const SequenceReader& sequence, int frame) {
-  const std::vector<cv::Mat> images = sequence.Images(frame);
-  const std::vector<cv::Mat> backgrounds = sequence.Backgrounds();
-  const std::vector<cv::Mat> masks = sequence.Masks();
+std::vector<cv::Mat> HullForegrounds(const std::vector<cv::Mat>& images,
+                                     const std::vector<cv::Mat>& backgrounds,
+                                     const std::vector<cv::Mat>& masks) {
   std::vector<cv::Mat> out(images.size());
   for (size_t c = 0; c < images.size(); ++c) {
     out[c] = ExtractForeground(images[c], backgrounds[c], ForegroundOptions{},
@@ -552,12 +551,15 @@ std::vector<cv::Mat> HullForegrounds(const SequenceReader& sequence, int frame) 
 }
 
 SubjectEstimate EstimateSubject(const SequenceReader& sequence, int first,
+                                const std::vector<cv::Mat>& backgrounds,
+                                const std::vector<cv::Mat>& masks,
                                 const AutoStartOptions& options) {
   CheckAutoOptions(options);
   std::vector<VisualHull> hulls;
   const int last = std::min(sequence.header().frame_count, first + options.frames);
   for (int f = first; f < last; ++f) {
-    hulls.push_back(CarveVisualHull(sequence.cameras(), HullForegrounds(sequence, f), options));
+    hulls.push_back(CarveVisualHull(
+        sequence.cameras(), HullForegrounds(sequence.Images(f), backgrounds, masks), options));
   }
   return EstimateSubject(hulls, sequence.dir() + " (from frame " + std::to_string(first) + ")");
 }

@@ -13,6 +13,7 @@
 
 #include "mocap/dataset.h"
 #include "mocap/io.h"
+#include "mocap/overlay.h"
 #include "mocap/render.h"
 #include "mocap/skeleton.h"
 #include "mocap/tracker.h"
@@ -24,15 +25,6 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr double kRadToDeg = 180.0 / M_PI;
-
-// The link colours of overlay.cc, so that both pictures read alike.
-cv::Scalar LinkColour(int link) {
-  static const cv::Scalar kColours[] = {{60, 60, 230},  {230, 230, 60},  {60, 200, 60},
-                                        {40, 130, 40},  {230, 120, 60},  {160, 80, 40},
-                                        {200, 60, 200}, {120, 40, 120},  {60, 200, 230},
-                                        {40, 120, 160}, {200, 200, 200}, {120, 120, 120}};
-  return kColours[link % 12];
-}
 
 std::string Fixed(double v, int decimals) {
   char buf[64];

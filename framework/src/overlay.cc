@@ -10,8 +10,6 @@
 
 namespace mocap {
 
-namespace {
-
 cv::Scalar LinkColour(int link) {
   static const cv::Scalar kColours[] = {{60, 60, 230},  {230, 230, 60},  {60, 200, 60},
                                         {40, 130, 40},  {230, 120, 60},  {160, 80, 40},
@@ -19,8 +17,6 @@ cv::Scalar LinkColour(int link) {
                                         {40, 120, 160}, {200, 200, 200}, {120, 120, 120}};
   return kColours[link % 12];
 }
-
-}  // namespace
 
 void WriteOverlay(const std::string& path, const SequenceReader& seq, int frame,
                   const BodyModel& model, const State& estimate, const Endpoints* truth,

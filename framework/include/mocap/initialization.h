@@ -125,13 +125,17 @@ double StandingHeight(const BodyModel& model);
 Json ScaledDimensionOptions(const Json& options, const BodyModel& model, double height_mm,
                             std::string* why);
 
-// The foregrounds of a sequence's frame for the hull: background subtraction with the default
-// ForegroundOptions and the sequence's masks.
-std::vector<cv::Mat> HullForegrounds(const SequenceReader& sequence, int frame);
+// The foregrounds of one frame's images (one per camera) for the hull: background subtraction
+// with the default ForegroundOptions and the ignore masks (empty, or one per camera).
+std::vector<cv::Mat> HullForegrounds(const std::vector<cv::Mat>& images,
+                                     const std::vector<cv::Mat>& backgrounds,
+                                     const std::vector<cv::Mat>& masks);
 
-// Steps 1-2 over the first `options.frames` frames from `first`.
+// Steps 1-2 over the first `options.frames` frames from `first`, with the sequence's
+// backgrounds and masks (SequenceReader::Backgrounds, Masks: read once by the caller).
 SubjectEstimate EstimateSubject(const SequenceReader& sequence, int first,
-                                const AutoStartOptions& options);
+                                const std::vector<cv::Mat>& backgrounds,
+                                const std::vector<cv::Mat>& masks, const AutoStartOptions& options);
 
 // Step 4: the tracker (StartSequence done) searches the candidates on frame `first`; returns the
 // start state and describes the choice in *description (template, heading, cost).

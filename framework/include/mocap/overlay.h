@@ -1,6 +1,7 @@
 // Overlay pictures of a tracked frame.
 #pragma once
 
+#include <opencv2/core.hpp>
 #include <string>
 
 #include "mocap/body_model.h"
@@ -8,6 +9,9 @@
 #include "mocap/sequence.h"
 
 namespace mocap {
+
+// The colour (BGR) each link is drawn in, in the overlays and `mocap pose` alike.
+cv::Scalar LinkColour(int link);
 
 // Writes PATH (PNG, atomically): every camera of `frame`, tiled two across, with the background
 // darkened (the likelihood's foreground stands out), the observed edge fragments in black, the
