@@ -92,6 +92,48 @@ TEST_F(OcmOnSyntheticFrame, MovingOneForearmChangesOnlyItsCost) {
   }
 }
 
+// UpdatePrior relabels the prepared frame as PrepareFrame from that pose would, and leaves psi
+// alone. Why a search wants it: labelled from a prediction whose forearm is elsewhere, the
+// forearm's own cost favours the prediction's forearm more than when labelled from the truth.
+TEST_F(OcmOnSyntheticFrame, UpdatingThePriorRelabelsAsPreparingFromThatPose) {
+  SequenceReader seq(*dir_);
+  const State truth = seq.states()[1];
+  const int lla = model_->LinkIndex("left_lower_arm");
+  State predicted = truth;
+  predicted[model_->links()[lla].dof_offset] += 0.6;
+  model_->ReflectIntoLimits(&predicted);
+  const std::vector<State> poses = {truth, predicted};
+
+  auto from_truth = Make(Json::object());
+  testing::Prepare(*from_truth, seq, 1, *model_, truth);
+  auto relabelled = Make(Json::object());
+  testing::Prepare(*relabelled, seq, 1, *model_, predicted);
+  CostBatch before, after, reference;
+  relabelled->Evaluate(poses, &before);
+  ASSERT_TRUE(relabelled->UpdatePrior(truth));
+  relabelled->Evaluate(poses, &after);
+  from_truth->Evaluate(poses, &reference);
+
+  for (int j = 0; j < 2; ++j) {
+    EXPECT_EQ(after.total[j], before.total[j]) << "psi does not depend on the prior";
+    for (int l = 0; l < after.link.cols(); ++l) {
+      EXPECT_NEAR(after.link(j, l), reference.link(j, l), 1e-12) << "pose " << j << " link " << l;
+    }
+  }
+  for (int c = 0; c < static_cast<int>(seq.cameras().size()); ++c) {
+    EXPECT_TRUE(relabelled->Observation(c).camera_weights.isApprox(
+        from_truth->Observation(c).camera_weights, 1e-12));
+  }
+  const double margin_predicted = before.link(1, lla) - before.link(0, lla);
+  const double margin_truth = reference.link(1, lla) - reference.link(0, lla);
+  EXPECT_GT(margin_truth, margin_predicted + 0.01);
+
+  // Without the decomposition there is nothing to relabel.
+  auto plain = Make({{"decompose", false}});
+  testing::Prepare(*plain, seq, 1, *model_, predicted);
+  EXPECT_FALSE(plain->UpdatePrior(truth));
+}
+
 TEST_F(OcmOnSyntheticFrame, CameraWeightsSumToOneAndFollowVisibility) {
   SequenceReader seq(*dir_);
   auto lik = Make(Json::object());

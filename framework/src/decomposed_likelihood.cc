@@ -3,6 +3,8 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
+
 #include "mocap/profile.h"
 
 namespace mocap {
@@ -59,6 +61,23 @@ void DecomposedLikelihood::PrepareFrame(const FrameInput& frame, const State& pr
       0, nc, [&](int c) { PrepareCamera(c, frame.images[c], prior_mesh_or_null, &priors_[c]); });
   camera_weight_ = decompose_ ? CameraWeights(priors_, !visibility_weights_)
                               : Eigen::MatrixXd::Constant(num_links_, nc, 1.0 / nc);
+}
+
+bool DecomposedLikelihood::CameraPrior(int, const Mesh&, EdgePrior*) { return false; }
+
+bool DecomposedLikelihood::UpdatePrior(const State& prior) {
+  if (!decompose_ || priors_.size() != cameras_.size()) return false;
+  profile::Scope scope("search/update_prior");
+  const int nc = static_cast<int>(cameras_.size());
+  Mesh prior_mesh;
+  model_->PoseMesh(prior, &prior_mesh);
+  std::vector<EdgePrior> priors(nc);
+  std::vector<char> done(nc, 0);
+  tbb::parallel_for(0, nc, [&](int c) { done[c] = CameraPrior(c, prior_mesh, &priors[c]); });
+  if (std::find(done.begin(), done.end(), 0) != done.end()) return false;
+  priors_ = std::move(priors);
+  camera_weight_ = CameraWeights(priors_, !visibility_weights_);
+  return true;
 }
 
 void DecomposedLikelihood::Evaluate(const std::vector<State>& poses, CostBatch* out) const {

@@ -6,6 +6,7 @@
 namespace mocap {
 
 Likelihood::~Likelihood() = default;
+bool Likelihood::UpdatePrior(const State&) { return false; }
 SearchStage::~SearchStage() = default;
 void SearchStage::Configure(const BodyModel&, const LikelihoodCapabilities&) {}
 

@@ -64,6 +64,7 @@ Tracker::Tracker(const PluginRegistry& registry, const Json& run, const Json& mo
   prediction_ = CreatePrediction(
       ConfigNode(run.contains("prediction") ? run["prediction"] : no_prediction, "/prediction"));
   context_ = std::make_unique<SearchContext>(*model_, *likelihood_, seed);
+  context_->SetPriorUpdate([l = likelihood_.get()](const State& x) { return l->UpdatePrior(x); });
   const Json absent;  // null: no recovery
   recovery_ = ReadRecoveryOptions(
       ConfigNode(run.contains("recovery") ? run["recovery"] : absent, "/recovery"));
@@ -170,6 +171,8 @@ FrameEstimate Tracker::Search() {
         jumped = costs[k] > recovery_.cost_ratio * sorted[sorted.size() / 2];
       }
       if (jumped) {
+        // The retry starts as the first search did, from the prediction's edge prior.
+        if (context_->prior_updates() > 0) context_->UpdatePrior(predicted_);
         context_->SetSpreadScale(recovery_.spread);
         State retry = run_stages();
         context_->SetSpreadScale(1.0);

@@ -32,6 +32,9 @@ class DecomposedLikelihood : public Likelihood {
 
   void PrepareSequence(const SequenceInput& sequence, const BodyModel& model) final;
   void PrepareFrame(const FrameInput& frame, const State& prior) final;
+  // The edge prior and P(c|l) again from a new prior pose, by CameraPrior on every camera;
+  // false (nothing changed) when not decomposing or when a camera's CameraPrior cannot.
+  bool UpdatePrior(const State& prior) final;
   void Evaluate(const std::vector<State>& poses, CostBatch* out) const final;
   bool decomposable() const final { return decompose_; }
   ObservationView Observation(int c) const final;
@@ -56,6 +59,10 @@ class DecomposedLikelihood : public Likelihood {
   // `prior` is to be filled with camera c's edge prior (Eqs. 4, 5, 9).
   virtual void PrepareCamera(int c, const cv::Mat& image, const Mesh* prior_mesh,
                              EdgePrior* prior) = 0;
+  // Camera c's edge prior (Eqs. 4, 9) of the prepared frame's features from another prior mesh
+  // (called concurrently for different c), for UpdatePrior. The default returns false: the
+  // likelihood cannot relabel its observation within a frame.
+  virtual bool CameraPrior(int c, const Mesh& prior_mesh, EdgePrior* prior);
   // Called once per pose, after `scratch->mesh` is posed and before its cameras' CameraCost:
   // for what every camera shares (e.g. face normals). The default does nothing.
   virtual void BeginPose(Scratch* scratch) const;

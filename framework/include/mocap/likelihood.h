@@ -59,6 +59,13 @@ class Likelihood {
   // Extracts the frame's observations and everything that depends only on the frame and on the
   // prior estimate `prior` (X-bar, the prediction; paper §3.4). Called once per frame.
   virtual void PrepareFrame(const FrameInput& frame, const State& prior) = 0;
+  // Recomputes, for the prepared frame, what depends on the prior pose (the edge prior of
+  // Eq. 9 and the camera weights of Eq. 5) from a new X-bar, keeping the frame's observations.
+  // A decomposed search may relabel the observation from its own intermediate estimate when
+  // the body has moved far from the prediction (fast limbs: docs/method.md §5c). Returns false
+  // when the likelihood has nothing that depends on the prior, or cannot update it (the
+  // default). The overall cost psi (Eq. 3) does not depend on the prior; the per-link costs do.
+  virtual bool UpdatePrior(const State& prior);
   // Scores `poses` (after PrepareFrame). Uses the cores it is given (TBB); the result does not
   // depend on the thread count. Fills both members of `out` when decomposable().
   virtual void Evaluate(const std::vector<State>& poses, CostBatch* out) const = 0;

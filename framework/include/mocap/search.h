@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <random>
 #include <vector>
 
@@ -49,6 +50,19 @@ class SearchContext {
   // a frame again with a wider spread.
   double spread_scale() const { return spread_scale_; }
   void SetSpreadScale(double scale) { spread_scale_ = scale; }
+  // Relabels the prepared frame's observation from the pose `x` (Likelihood::UpdatePrior: the
+  // edge prior of Eq. 9 and P(c|l) from x instead of the prediction), for decomposed searches
+  // whose own estimate has moved far from the prediction. False when there is no way to (a
+  // context without SetPriorUpdate, or a likelihood that cannot). Counted per frame.
+  bool UpdatePrior(const State& x) {
+    if (!update_prior_ || !update_prior_(x)) return false;
+    ++prior_updates_;
+    return true;
+  }
+  void SetPriorUpdate(std::function<bool(const State&)> update) {
+    update_prior_ = std::move(update);
+  }
+  int prior_updates() const { return prior_updates_; }
   // Work a stage does outside Evaluate, e.g. a refinement's own residual and Jacobian
   // evaluations on the image features: reported per frame beside the likelihood evaluations.
   void CountResidualEvaluations(std::int64_t n) { residual_evaluations_ += n; }
@@ -59,6 +73,7 @@ class SearchContext {
   void ResetFrameStats() {
     evaluations_ = 0;
     residual_evaluations_ = 0;
+    prior_updates_ = 0;
     layer_costs_.clear();
   }
 
@@ -73,6 +88,8 @@ class SearchContext {
   Eigen::VectorXd recent_motion_;
   State prediction_;
   double spread_scale_ = 1.0;
+  std::function<bool(const State&)> update_prior_;
+  int prior_updates_ = 0;
 };
 
 // What a search stage may rely on, given to it before it is asked anything.

@@ -117,13 +117,19 @@ class OcmLikelihood final : public DecomposedLikelihood {
       profile::Scope scope("prepare/distance_transform");
       v.dt = features_.DistanceTransform(c, v.fragments, camera.width, camera.height, options_.dt);
     }
-    if (prior_mesh) {  // Eq. (9) on Pi^c(X-bar)
+    if (prior_mesh) {
       profile::Scope scope("prepare/edge_prior");
-      const std::vector<Fragment> pi =
-          SynthesizeContourFragments(*prior_mesh, camera, options_.contour);
-      *prior =
-          ComputeEdgePrior(v.fragments, pi, num_links(), options_.Lambda(), options_.temperature);
+      CameraPrior(c, *prior_mesh, prior);
     }
+  }
+
+  // Eq. (9) on Pi^c(X-bar).
+  bool CameraPrior(int c, const Mesh& prior_mesh, EdgePrior* prior) override {
+    const std::vector<Fragment> pi =
+        SynthesizeContourFragments(prior_mesh, cameras()[c], options_.contour);
+    *prior = ComputeEdgePrior(views_[c].fragments, pi, num_links(), options_.Lambda(),
+                              options_.temperature);
+    return true;
   }
 
   bool provides_distance_transforms() const override { return true; }

@@ -169,6 +169,11 @@ class SilhouetteLikelihood final : public DecomposedLikelihood {
     if (prior_mesh) *prior = LabelPrior(*prior_mesh, cameras()[c], &v);
   }
 
+  bool CameraPrior(int c, const Mesh& prior_mesh, EdgePrior* prior) override {
+    *prior = LabelPrior(prior_mesh, cameras()[c], &views_[c]);
+    return true;
+  }
+
   void ObserveCamera(int c, ObservationView* view) const override {
     view->foreground = views_[c].foreground;
     view->fragments = views_[c].fragments;

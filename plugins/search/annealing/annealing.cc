@@ -50,6 +50,11 @@ struct AnnealingOptions {
   double crossover = 0.0;
   // HD only: beta per subspace (ESS/N = alpha per block) or one beta from the overall cost.
   bool per_subspace_beta = true;
+  // HD only: every this many layers the observation is relabelled from the current estimate
+  // (the edge prior of Eq. 9 and P(c|l) from it instead of the prediction; 0: never, as in the
+  // paper). A limb that moved far since the last frame otherwise keeps being scored against
+  // the edges near where it was predicted.
+  int relabel_every = 0;
   MarginalOptions marginal;
 };
 
@@ -89,8 +94,9 @@ AnnealingOptions ReadOptions(const ConfigNode& node) {
                         "needs augment_torso (the chains are what the torso is augmented with)");
     }
     o.marginal.chain = r.Choice("marginal", "chain", {"chain", "conditional"}) == "chain";
+    o.relabel_every = r.Int("relabel_every", o.relabel_every, 0, 1000);
   } else {
-    for (const char* key : {"beta", "augment_torso", "torso_chains", "marginal"})
+    for (const char* key : {"beta", "augment_torso", "torso_chains", "marginal", "relabel_every"})
       refuse(key, "hd_isa and hd_apf");
   }
   r.Finish();
@@ -115,8 +121,7 @@ class AnnealingSearch final : public SearchStage {
 
   State Run(const State& start, SearchContext& ctx) override {
     const BodyModel& model = ctx.model();
-    const auto& links = model.links();
-    const int n = o_.particles, L = static_cast<int>(links.size());
+    const int n = o_.particles;
     std::mt19937_64& rng = ctx.rng();
     std::vector<State> x(n, start);
     InitialSpread(model, ctx, &x, rng);
@@ -128,21 +133,34 @@ class AnnealingSearch final : public SearchStage {
       ctx.RecordLayer(costs.total.mean());
       w = Weights(model, costs);
       if (m + 1 == o_.layers) break;
+      if (kDecomposed && o_.relabel_every > 0 && (m + 1) % o_.relabel_every == 0 &&
+          !ctx.UpdatePrior(BlockEstimate(model, start, x, w))) {
+        throw std::runtime_error(
+            "relabel_every: the likelihood cannot update its edge prior within a frame");
+      }
       std::vector<State> selected = Select(model, x, w, rng);
       Mutate(model, &selected, rng);
       x.swap(selected);
     }
     // Estimate: the weighted mean, per block with its own weights for HD.
     if (!kDecomposed) return WeightedMean(model, x, w.col(0));
+    return BlockEstimate(model, start, x, w);
+  }
+
+ private:
+  // HD's estimate: every link's block the weighted mean under that block's own weights.
+  static State BlockEstimate(const BodyModel& model, const State& start,
+                             const std::vector<State>& x, const Eigen::MatrixXd& w) {
+    const auto& links = model.links();
     State estimate = start;
-    for (int l = 0; l < L; ++l) {
-      WeightedMeanBlock(model, x, w.col(l), links[l].dof_offset, links[l].dof_count, &estimate);
+    for (size_t l = 0; l < links.size(); ++l) {
+      WeightedMeanBlock(model, x, w.col(static_cast<Eigen::Index>(l)), links[l].dof_offset,
+                        links[l].dof_count, &estimate);
     }
     model.ReflectIntoLimits(&estimate);
     return estimate;
   }
 
- private:
   void InitialSpread(const BodyModel& model, const SearchContext& ctx, std::vector<State>* x,
                      std::mt19937_64& rng) const {
     std::normal_distribution<double> g(0.0, 1.0);
@@ -269,7 +287,8 @@ class AnnealingSearch final : public SearchStage {
   "beta (per_subspace): per_subspace | shared\n"                              \
   "marginal (chain): chain | conditional\n"                                   \
   "augment_torso (true): the torso's marginal cost includes its children's\n" \
-  "torso_chains (false): ... and every link's, the whole limb chains"
+  "torso_chains (false): ... and every link's, the whole limb chains\n"       \
+  "relabel_every (0): relabel the observation from the estimate every k layers"
 #elif MOCAP_ANNEALING_ISA
 #define MOCAP_VARIANT_HELP "covariance (diagonal): full | block | diagonal"
 #else
