@@ -5,10 +5,12 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include "mocap/config.h"
 #include "mocap/io.h"
+#include "mocap/synth.h"
 #include "test_util.h"
 
 namespace mocap {
@@ -139,6 +141,48 @@ TEST(StartWithoutTruth, AutomaticInitialisationStartsNearTheTruth) {
   // The hull measured the generating body's height: the default cone body's lengths.
   EXPECT_NEAR(run["start"]["model_options"]["torso_length"].get<double>(), 520, 10);
   EXPECT_LT(run["error_mm"]["mean"].get<double>(), 40) << run.dump(2);
+}
+
+// A subject broader than the model: the girth fit on the first frame finds the difference. Two
+// renders of the same clip with the generated skinned body, one 25 % broader; each tracked with
+// /start/girth/fit by the skinned_mesh model (generated with the subject's fitted lengths).
+TEST(GirthFit, ABroaderSubjectIsFittedBroader) {
+  const char* boxing = "/usr/share/assimp/models/BVH/Boxing_Toes.bvh";
+  if (!fs::exists(boxing)) GTEST_SKIP() << boxing << " is absent (Debian's assimp-testmodels)";
+  const std::string dir = testing::FreshDir("girth_fit");
+  auto registry = testing::BuildTreeRegistry();
+  const Json empty = Json::object();
+  auto cones = registry->CreateModel("cone_body", ConfigNode(empty, "/o"), "/t");
+  std::map<double, double> fitted;
+  for (double girth : {1.0, 1.25}) {
+    SynthOptions o;
+    o.frames = 1;
+    o.cameras = 3;
+    o.width = 328;
+    o.height = 245;
+    o.focal_px = 400;
+    o.seed = 4;
+    o.mocap = {{"file", boxing}, {"unit_mm", 10}, {"first_frame", 300}, {"ankles", true}};
+    o.mesh = {{"girth", girth}};
+    const std::string seq = dir + "/seq_" + std::to_string(girth);
+    Synthesize(*cones, o, seq, nullptr);
+    Json m = Manifest(seq, dir + "/out_" + std::to_string(girth));
+    m["model"] = {{"type", "skinned_mesh"}};
+    m["start"] = {{"girth", {{"fit", true}}}};
+    m["search"][0]["options"] = {{"layers", 2}, {"particles", 10}};
+    WriteFileAtomic(dir + "/m.json", m.dump(2));
+    ASSERT_EQ(
+        testing::Shell(kMocap + " run " + dir + "/m.json --threads 2" + kPlugins, dir + "/run.log"),
+        0)
+        << ReadFile(dir + "/run.log");
+    const Json run =
+        Json::parse(ReadFile(dir + "/out_" + std::to_string(girth) + "/start/run.json"));
+    ASSERT_TRUE(run["start"].contains("girth")) << run.dump(2);
+    EXPECT_EQ(run["start"]["model_options"]["girth"], run["start"]["girth"]);
+    fitted[girth] = run["start"]["girth"].get<double>();
+  }
+  EXPECT_NEAR(fitted[1.0], 1.0, 0.08);
+  EXPECT_NEAR(fitted[1.25] - fitted[1.0], 0.25, 0.06) << fitted[1.0] << " " << fitted[1.25];
 }
 
 }  // namespace

@@ -42,6 +42,23 @@ void ValidateRuns(const std::vector<RunSpec>& runs, const PluginRegistry& regist
     if (m.contains("start") && m["start"].contains("pose")) {
       StateFromNamedLinks(m["start"]["pose"], tracker.model(), "/start/pose");
     }
+    // The /start block's keys, and a girth fit needs a model that takes a girth.
+    const StartOptions start =
+        ReadStartOptions(ConfigNode(m.contains("start") ? m["start"] : Json(), "/start"));
+    if (start.girth.fit) {
+      Json o = OptionsOf(m["model"]);
+      if (o.contains("girth")) {
+        throw ConfigError("/start/girth/fit",
+                          "the model's options already give a girth (" + o["girth"].dump() + ")");
+      }
+      o["girth"] = 1.0;
+      try {
+        const Tracker probe(registry, m, o, run.seed);
+      } catch (const ConfigError& e) {
+        throw ConfigError("/start/girth/fit",
+                          std::string("the model cannot change its girth: ") + e.what());
+      }
+    }
   }
 }
 
@@ -104,6 +121,16 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
     init = AutoStartState(tracker.get(), seq, first, subject, start.automatic, &init_source);
     if (!options.quiet) LogLine("[" + run.name + "] " + init_source);
     // Tracking draws the same random numbers as from any other start: a fresh tracker.
+    tracker = std::make_unique<Tracker>(registry, m, model_options, run.seed);
+    tracker->StartSequence(seq.cameras(), backgrounds, masks);
+  }
+  // The subject's girth from the start pose on the first frame, then a tracker with it.
+  std::string girth_note;
+  if (start.girth.fit) {
+    model_options =
+        FitGirth([&](const Json& o) { return std::make_unique<Tracker>(registry, m, o, run.seed); },
+                 model_options, seq, first, backgrounds, masks, init, start.girth, &girth_note);
+    if (!options.quiet) LogLine("[" + run.name + "] " + girth_note);
     tracker = std::make_unique<Tracker>(registry, m, model_options, run.seed);
     tracker->StartSequence(seq.cameras(), backgrounds, masks);
   }
@@ -282,8 +309,12 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
                                  : method == StartMethod::kPose ? "pose"
                                                                 : "auto"},
                       {"source", init_source}};
-  if (!dimensions_note.empty()) {
-    summary["start"]["dimensions"] = dimensions_note;
+  if (!dimensions_note.empty()) summary["start"]["dimensions"] = dimensions_note;
+  if (!girth_note.empty()) {
+    summary["start"]["girth"] = model_options["girth"];
+    summary["start"]["girth_fit"] = girth_note;
+  }
+  if (!dimensions_note.empty() || !girth_note.empty()) {
     summary["start"]["model_options"] = model_options;
   }
   // run.json last: with a whole frames.jsonl beside it, it marks the run complete (a resumed

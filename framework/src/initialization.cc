@@ -3,8 +3,10 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <iomanip>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 #include <stdexcept>
 
 #include "mocap/dataset.h"
@@ -231,6 +233,15 @@ StartOptions ReadStartOptions(const ConfigNode& block) {
   o.max_height_mm = a.Double("max_height_mm", o.max_height_mm, 500, 5000);
   o.estimate_dimensions = a.Bool("estimate_dimensions", o.estimate_dimensions);
   a.Finish();
+  ConfigReader g(r.Child("girth"));
+  s.girth.fit = g.Bool("fit", s.girth.fit);
+  s.girth.min = g.Double("min", s.girth.min, 0.5, 2.0);
+  s.girth.max = g.Double("max", s.girth.max, 0.5, 2.0);
+  s.girth.step = g.Double("step", s.girth.step, 0.005, 1.0);
+  if (s.girth.max < s.girth.min) {
+    throw ConfigError(block.pointer() + "/girth/max", "must be >= min");
+  }
+  g.Finish();
   r.Finish();
   return s;
 }
@@ -667,6 +678,59 @@ State AutoStartState(Tracker* tracker, const SequenceReader& sequence, int first
     *description = buf;
   }
   return start;
+}
+
+Json FitGirth(const std::function<std::unique_ptr<Tracker>(const Json&)>& make_tracker,
+              const Json& model_options, const SequenceReader& sequence, int first,
+              const std::vector<cv::Mat>& backgrounds, const std::vector<cv::Mat>& masks,
+              const State& start, const GirthFitOptions& options, std::string* description) {
+  if (model_options.contains("girth")) {
+    throw ConfigError("/start/girth/fit", "the model's options already give a girth (" +
+                                              model_options["girth"].dump() + ")");
+  }
+  const std::vector<cv::Mat> images = sequence.Images(first);
+  const int n = 1 + static_cast<int>(std::floor((options.max - options.min) / options.step + 1e-9));
+  std::vector<double> girths, costs;
+  for (int i = 0; i < n; ++i) {
+    const double g = options.min + i * options.step;
+    Json o = model_options;
+    o["girth"] = g;
+    std::unique_ptr<Tracker> tracker;
+    try {
+      tracker = make_tracker(o);
+    } catch (const ConfigError& e) {
+      throw ConfigError("/start/girth/fit",
+                        std::string("the model cannot change its girth: ") + e.what());
+    }
+    tracker->StartSequence(sequence.cameras(), backgrounds, masks);
+    tracker->Start(start, "the girth fit's start");
+    tracker->PrepareFrame(first, images);
+    CostBatch b;
+    tracker->likelihood().Evaluate({start}, &b);
+    girths.push_back(g);
+    costs.push_back(b.total[0]);
+  }
+  const int best = static_cast<int>(std::min_element(costs.begin(), costs.end()) - costs.begin());
+  double girth = girths[best];
+  // The vertex of the parabola through the cheapest and its neighbours (when it is inside).
+  if (best > 0 && best + 1 < n) {
+    const double a = costs[best - 1], b = costs[best], c = costs[best + 1];
+    const double curvature = a - 2 * b + c;
+    if (curvature > 0) girth += 0.5 * options.step * (a - c) / curvature;
+  }
+  Json out = model_options;
+  out["girth"] = girth;
+  if (description) {
+    std::ostringstream d;
+    d << "girth " << std::fixed << std::setprecision(3) << girth
+      << " (psi of the start pose on frame " << first << ":";
+    for (int i = 0; i < n; ++i) {
+      d << " " << std::setprecision(2) << girths[i] << " " << std::setprecision(4) << costs[i];
+    }
+    d << ")";
+    *description = d.str();
+  }
+  return out;
 }
 
 }  // namespace mocap

@@ -466,6 +466,31 @@ int BoneLink(const std::string& bone, const std::vector<std::string>& link_names
   return -1;
 }
 
+void ApplyGirth(double girth, const std::vector<std::string>& link_names, SkinnedMesh* mesh) {
+  const int nb = static_cast<int>(mesh->bones.size());
+  const std::vector<int> bone_link = BoneLinks(*mesh, link_names);
+  std::vector<Eigen::Vector3d> axis(nb, Eigen::Vector3d::Zero());
+  std::vector<bool> head(nb, false);
+  for (int b = 0; b < nb; ++b) {
+    const Eigen::Vector3d d = mesh->bones[b].tail - mesh->bones[b].head;
+    if (d.norm() >= 1.0) axis[b] = d.normalized();
+    head[b] = bone_link[b] >= 0 && link_names[bone_link[b]] == "head";
+  }
+  for (size_t v = 0; v < mesh->mesh.vertices.size(); ++v) {
+    const Eigen::Vector3d p = mesh->mesh.vertices[v].cast<double>();
+    Eigen::Vector3d perp = Eigen::Vector3d::Zero();
+    double weight = 0;
+    for (const auto& [b, w] : mesh->weights[v]) {
+      if (axis[b].isZero()) continue;
+      weight += w;
+      if (head[b]) continue;  // the head keeps its size (its weight still counts: a smooth neck)
+      const Eigen::Vector3d r = p - mesh->bones[b].head;
+      perp += w * (r - r.dot(axis[b]) * axis[b]);
+    }
+    if (weight > 0) mesh->mesh.vertices[v] = (p + (girth - 1.0) * perp / weight).cast<float>();
+  }
+}
+
 std::vector<int> BoneLinks(const SkinnedMesh& mesh, const std::vector<std::string>& link_names,
                            const std::map<std::string, int>& overrides) {
   const int torso = std::max(0, LinkNamed(link_names, "torso"));

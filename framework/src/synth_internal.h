@@ -236,16 +236,6 @@ void RenderSequence(Scene& scene, const SynthOptions& options, const std::string
 // of its dominant bone (BoneLinks, skinned_mesh.h, the skinned_mesh plugin's rule).
 Mesh MocapRestMesh(const SkinnedMesh& mesh, const std::vector<std::string>& link_names);
 
-// Scales every vertex's distance from the axes of its bones by `girth`, along the skinning:
-//   v' = v + (girth - 1) * sum_b w_b * perp_b(v),
-// perp_b(v) the component of v - head_b perpendicular to bone b's axis (head -> tail; bones
-// shorter than 1 mm are skipped and their weight renormalised away), zero for the bones of the
-// tracking link "head" (BoneLinks of `link_names`): the head keeps its size, so the ground
-// truth's top of the head (the rendered head's, HeadTop) and the fitted head length stay.
-// Positions along the bones are kept, so the joints and the limb lengths stay where they are;
-// the blend keeps the surface continuous across joints. The bones are unchanged.
-void ApplyGirth(double girth, const std::vector<std::string>& link_names, SkinnedMesh* mesh);
-
 // The (fractional) clip frames that the sequence's frames show: options.mocap's first_frame,
 // speed, and options.frames at options.fps. std::runtime_error naming the file when the clip is
 // too short, std::invalid_argument for a speed that is not positive.

@@ -99,31 +99,6 @@ std::vector<double> ClipFrames(const BvhClip& clip, const SynthOptions& options)
   return clip_frames;
 }
 
-void ApplyGirth(double girth, const std::vector<std::string>& link_names, SkinnedMesh* mesh) {
-  const int nb = static_cast<int>(mesh->bones.size());
-  const std::vector<int> bone_link = BoneLinks(*mesh, link_names);
-  std::vector<Eigen::Vector3d> axis(nb, Eigen::Vector3d::Zero());
-  std::vector<bool> head(nb, false);
-  for (int b = 0; b < nb; ++b) {
-    const Eigen::Vector3d d = mesh->bones[b].tail - mesh->bones[b].head;
-    if (d.norm() >= 1.0) axis[b] = d.normalized();
-    head[b] = bone_link[b] >= 0 && link_names[bone_link[b]] == "head";
-  }
-  for (size_t v = 0; v < mesh->mesh.vertices.size(); ++v) {
-    const Eigen::Vector3d p = mesh->mesh.vertices[v].cast<double>();
-    Eigen::Vector3d perp = Eigen::Vector3d::Zero();
-    double weight = 0;
-    for (const auto& [b, w] : mesh->weights[v]) {
-      if (axis[b].isZero()) continue;
-      weight += w;
-      if (head[b]) continue;  // the head keeps its size (its weight still counts: a smooth neck)
-      const Eigen::Vector3d r = p - mesh->bones[b].head;
-      perp += w * (r - r.dot(axis[b]) * axis[b]);
-    }
-    if (weight > 0) mesh->mesh.vertices[v] = (p + (girth - 1.0) * perp / weight).cast<float>();
-  }
-}
-
 Mesh MocapRestMesh(const SkinnedMesh& mesh, const std::vector<std::string>& link_names) {
   const std::vector<int> bone_link = BoneLinks(mesh, link_names);
   Mesh rest = mesh.mesh;
@@ -156,7 +131,7 @@ void SynthesizeMocap(const BodyModel& model, const SynthOptions& options,
   const double girth = options.mesh.is_object() ? options.mesh.value("girth", 1.0) : 1.0;
   if (!(girth > 0) || !std::isfinite(girth))
     throw std::invalid_argument("synth: mesh.girth must be positive");
-  if (girth != 1.0) ApplyGirth(girth, link_names, &mesh);
+  if (girth != 1.0) mocap::ApplyGirth(girth, link_names, &mesh);
   std::map<std::string, std::string> joint_map = DefaultJointMap(mesh, clip);
   if (mo.contains("joint_map")) {
     for (auto it = mo["joint_map"].begin(); it != mo["joint_map"].end(); ++it) {

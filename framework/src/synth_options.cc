@@ -105,7 +105,7 @@ void ReadSynthOptions(ConfigReader* r, SynthOptions* o) {
     ConfigReader m(mesh);
     m.String("file", "");
     m.Double("unit_mm", 1000.0, 1e-6, 1e6);
-    // The rendered body's girth relative to the mesh file's (ApplyGirth, synth_internal.h): a
+    // The rendered body's girth relative to the mesh file's (ApplyGirth, skinned_mesh.h): a
     // subject broader or slimmer than the tracking model, over the same skeleton.
     m.Double("girth", 1.0, 0.5, 2.0);
     m.Finish();

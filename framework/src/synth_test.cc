@@ -336,7 +336,7 @@ TEST(SynthTest, GirthScalesTheDistanceFromTheBonesOnly) {
   SkinnedMesh broad = mesh;
   std::vector<std::string> link_names;
   for (const LinkInfo& l : skeleton.links()) link_names.push_back(l.name);
-  synth_internal::ApplyGirth(1.25, link_names, &broad);
+  ApplyGirth(1.25, link_names, &broad);
   int checked = 0;
   for (size_t v = 0; v < mesh.mesh.vertices.size(); ++v) {
     // Vertices that follow one bone only: their offset from its axis grows by exactly 1.25,

@@ -16,6 +16,8 @@
 // The floor is the world's z = 0 plane (what `mocap import` makes of a recording's world).
 #pragma once
 
+#include <functional>
+#include <memory>
 #include <opencv2/core.hpp>
 #include <optional>
 #include <string>
@@ -53,12 +55,23 @@ enum class StartMethod {
 //    "pose": {"<link>": [values...], ...},    over the model's default pose: per named link its
 //                                               coordinates, angles in degrees, positions in mm
 //                                               (torso: x, y, z, then the ZXY Euler angles)
-//    "auto": {AutoStartOptions' keys}}
+//    "auto": {AutoStartOptions' keys},
+//    "girth": {"fit": false, "min": 0.8, "max": 1.4, "step": 0.05}}
+// The subject's girth (the skinned_mesh model's option "girth", ApplyGirth): with `fit`, the start
+// pose's cost psi on the first frame is scored for girths from `min` to `max` in steps of
+// `step`, and a parabola through the cheapest and its neighbours gives the girth the run tracks
+// with. A body broader than the model otherwise pulls the model's contours off its own limbs.
+struct GirthFitOptions {
+  bool fit = false;
+  double min = 0.8, max = 1.4, step = 0.05;
+};
+
 struct StartOptions {
   StartMethod method = StartMethod::kTruth;
   bool method_given = false;  // /start/method was set (a sequence without truth needs one)
   Json pose;                  // /start/pose, checked against the model by StateFromNamedLinks
   AutoStartOptions automatic;
+  GirthFitOptions girth;  // /start/girth: {"fit": true, "min", "max", "step"}
 };
 // Throws ConfigError naming the JSON path (a null node is the defaults).
 StartOptions ReadStartOptions(const ConfigNode& block);
@@ -142,5 +155,15 @@ SubjectEstimate EstimateSubject(const SequenceReader& sequence, int first,
 State AutoStartState(Tracker* tracker, const SequenceReader& sequence, int first,
                      const SubjectEstimate& subject, const AutoStartOptions& options,
                      std::string* description);
+
+// The girth fit: `make_tracker` builds a tracker for model options (the caller's manifest and
+// seed); `model_options` are the run's. Each girth's tracker scores `start` on frame `first`.
+// Returns the model options with "girth" set and describes the scores in *description. Throws
+// ConfigError at /start/girth when the model has no option "girth", or when the options already
+// give one.
+Json FitGirth(const std::function<std::unique_ptr<Tracker>(const Json&)>& make_tracker,
+              const Json& model_options, const SequenceReader& sequence, int first,
+              const std::vector<cv::Mat>& backgrounds, const std::vector<cv::Mat>& masks,
+              const State& start, const GirthFitOptions& options, std::string* description);
 
 }  // namespace mocap

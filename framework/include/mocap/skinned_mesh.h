@@ -75,6 +75,18 @@ int BoneLink(const std::string& bone, const std::vector<std::string>& link_names
 std::vector<int> BoneLinks(const SkinnedMesh& mesh, const std::vector<std::string>& link_names,
                            const std::map<std::string, int>& overrides = {});
 
+// The body made broader or slimmer, one rule for the mocap synthesizer's rendered subject
+// (synth mesh.girth) and the skinned_mesh plugin's tracking model (option girth). Scales every
+// vertex's distance from the axes of its bones by `girth`, along the skinning:
+//   v' = v + (girth - 1) * sum_b w_b * perp_b(v),
+// perp_b(v) the component of v - head_b perpendicular to bone b's axis (head -> tail; bones
+// shorter than 1 mm are skipped and their weight renormalised away), zero for the bones of the
+// tracking link "head" (BoneLinks of `link_names`): the head keeps its size, so the ground
+// truth's top of the head (the rendered head's, HeadTop) and the fitted head length stay.
+// Positions along the bones are kept, so the joints and the limb lengths stay where they are;
+// the blend keeps the surface continuous across joints. The bones are unchanged.
+void ApplyGirth(double girth, const std::vector<std::string>& link_names, SkinnedMesh* mesh);
+
 // The top of a head, the one rule for the skinned_mesh plugin (the fitted head length) and the
 // mocap synthesizer (the ground-truth headDistal): the head axis runs from `neck` to the mean of
 // the head's points within 15 mm of the highest along `up` (unit), its length is the farthest

@@ -48,6 +48,7 @@ struct MeshJoints {
 struct Prepared {
   BodyDimensions dims;
   bool generate = true;
+  double girth = 1.0;  // ApplyGirth's factor, on the loaded or the generated surface
   int segments = 16;
   int target_triangles = 0;
   bool mesh_default_pose = false;
@@ -224,6 +225,11 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
       x_rest_ = SkeletonBodyModel::DefaultPose();
       skin = GenerateSkinnedMesh(*this, p.segments);
       for (size_t b = 0; b < skin.bones.size(); ++b) bone_link.push_back(static_cast<int>(b));
+      if (p.girth != 1.0) {
+        std::vector<std::string> link_names;
+        for (const LinkInfo& l : links()) link_names.push_back(l.name);
+        ApplyGirth(p.girth, link_names, &skin);
+      }
     } else {
       skin = std::move(p.skin);
       bone_link = std::move(p.bone_link);
@@ -327,6 +333,8 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
     p.target_triangles = r.Int("target_triangles", 0, 0, 100000000);
     p.segments = r.Int("segments", 16, 3, 256);
     p.mesh_default_pose = r.Choice("default_pose", "skeleton", {"skeleton", "mesh"}) == "mesh";
+    // The subject broader or slimmer than the mesh (ApplyGirth): limb lengths and joints stay.
+    p.girth = r.Double("girth", 1.0, 0.5, 2.0);
     const ConfigNode bone_map = r.Child("bone_map");
     if (!bone_map.json().is_null() && !bone_map.json().is_object()) {
       bone_map.Fail("must be an object {bone name: link name}");
@@ -381,6 +389,7 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
       for (const auto& li : links) link_names.push_back(li.name);
       p.bone_link = BoneLinks(p.skin, link_names, user);
       FitMeshJoints(p.skin, p.bone_link, links, ankles, mesh_node, &p.joints, &p.dims);
+      if (p.girth != 1.0) ApplyGirth(p.girth, link_names, &p.skin);
       p.top_bone = TopBones(p.skin, p.bone_link, static_cast<int>(links.size()));
     }
     p.fitted = p.dims;
@@ -598,6 +607,8 @@ MOCAP_DEFINE_PLUGIN("model", BodyModel, mocap::SkinnedMeshModel, "skinned_mesh",
                     "target_triangles (0): decimate to about this many triangles (0 = keep)\n"
                     "bone_map ({}): {mesh bone: link} overriding the built-in CMU/MakeHuman table\n"
                     "default_pose (\"skeleton\"): or \"mesh\": the mesh's own rest pose\n"
+                    "girth (1): the surface broader (> 1) or slimmer about the bones; joints, "
+                    "limb lengths and the head stay\n"
                     "segments (16): vertices around each ring of the generated mesh\n"
                     "torso_length, upper_arm_length, ... (mm): override the dimensions fitted to "
                     "the mesh's skeleton")
