@@ -302,6 +302,38 @@ TEST(AnnealingSearch, RefusesOptionsOfOtherVariants) {
   EXPECT_EQ(error("hd_apf", {{"augment_torso", false}}), "");
 }
 
+// relabel_every k: after every k-th layer but the last, the prior is updated from the current
+// block estimate; a likelihood that cannot is an error, not a silent no-op.
+TEST(AnnealingSearch, RelabelsTheObservationEveryKLayersFromItsEstimate) {
+  Fixture f;
+  QuadraticLikelihood lik(*f.model, f.target);
+  for (const char* type : {"hd_isa", "hd_apf"}) {
+    for (int k : {1, 2, 3}) {
+      auto stage =
+          MakeStage(*f.registry, type, {{"layers", 7}, {"particles", 30}, {"relabel_every", k}},
+                    *f.model, lik);
+      SearchContext ctx(*f.model, lik, 4);
+      std::vector<double> distances;  // of each relabelling pose from the target
+      ctx.SetPriorUpdate([&](const State& x) {
+        distances.push_back((x - f.target).norm());
+        return true;
+      });
+      stage->Run(f.start, ctx);
+      EXPECT_EQ(ctx.prior_updates(), 6 / k) << type << " k " << k;
+      ASSERT_EQ(static_cast<int>(distances.size()), 6 / k);
+      // The estimates it relabels from approach the optimum.
+      EXPECT_LT(distances.back(), (f.start - f.target).norm()) << type;
+    }
+    auto stage = MakeStage(*f.registry, type,
+                           {{"layers", 3}, {"particles", 10}, {"relabel_every", 1}}, *f.model, lik);
+    SearchContext cannot(*f.model, lik, 4);  // no SetPriorUpdate: the likelihood cannot relabel
+    EXPECT_THROW(stage->Run(f.start, cannot), std::runtime_error) << type;
+  }
+  auto registry = testing::BuildTreeRegistry();
+  EXPECT_THROW(registry->CreateSearch("isa", ConfigNode(Json{{"relabel_every", 2}}, "/o"), "/t"),
+               ConfigError);
+}
+
 INSTANTIATE_TEST_SUITE_P(EverySearchPlugin, SearchConformance, ::testing::ValuesIn(SearchPlugins()),
                          [](const auto& info) { return info.param; });
 
