@@ -728,6 +728,10 @@ Json FitGirth(const std::function<std::unique_ptr<Tracker>(const Json&)>& make_t
       d << " " << std::setprecision(2) << girths[i] << " " << std::setprecision(4) << costs[i];
     }
     d << ")";
+    if (best == 0 || best + 1 == n) {
+      d << "; the cheapest is at the range's " << (best == 0 ? "lower" : "upper")
+        << " end: widen /start/girth/" << (best == 0 ? "min" : "max");
+    }
     *description = d.str();
   }
   return out;
