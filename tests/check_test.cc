@@ -165,6 +165,20 @@ std::vector<Case> Cases() {
          return m;
        },
        "/prediction/type: "},
+      {"girth_fit_with_a_model_without_girth",
+       [](const std::string& w) {
+         Json m = Manifest(w);  // the cone body has no option "girth"
+         m["start"] = {{"girth", {{"fit", true}}}};
+         return m;
+       },
+       "/start/girth/fit: the model cannot change its girth: "},
+      {"girth_range_upside_down",
+       [](const std::string& w) {
+         Json m = Manifest(w);
+         m["start"] = {{"girth", {{"fit", true}, {"min", 1.2}, {"max", 0.9}}}};
+         return m;
+       },
+       "/start/girth/max: must be >= min"},
   };
 }
 
