@@ -28,7 +28,9 @@
 //    Likelihood::provides_distance_transforms.
 // 5: SequenceInput::masks (per-camera ignore masks) and DecomposedLikelihood's copy of them;
 //    ForegroundOptions' shadow fields (a plugin built against 4 passes the old layout).
-#define MOCAP_PLUGIN_ABI_VERSION 5
+// 6: the new virtual functions Likelihood::UpdatePrior and DecomposedLikelihood::CameraPrior;
+//    SearchContext's prior update (its layout).
+#define MOCAP_PLUGIN_ABI_VERSION 6
 
 #define MOCAP_EXPORT __attribute__((visibility("default")))
 
