@@ -34,6 +34,10 @@ struct RefineOptions {
   double step_mm = 4.0;    // psi: central-difference step for translations
   double step_rad = 0.02;  // and for angles
   ContourFitOptions contour;
+  // The temporal term fades where the body moves: coordinate d's weight is multiplied by
+  // 1 / (1 + (m_d / (fade * unit_d))^2), m_d its recent motion per frame
+  // (SearchContext::recent_motion), unit_d 100 mm or 1 rad. 0: the same weight everywhere.
+  double temporal_fade = 0;
 };
 
 RefineOptions ReadOptions(const ConfigNode& node) {
@@ -50,6 +54,11 @@ RefineOptions ReadOptions(const ConfigNode& node) {
   c.coverage_weight = r.Double("coverage_weight", c.coverage_weight, 0, 1e6);
   c.prior_weight = r.Double("prior_weight", c.prior_weight, 0, 1e6);
   c.temporal_weight = r.Double("temporal_weight", c.temporal_weight, 0, 1e6);
+  o.temporal_fade = r.Double("temporal_fade", o.temporal_fade, 0, 100);
+  if (o.temporal_fade > 0 && c.temporal_weight == 0) {
+    throw ConfigError(node.ChildPointer("temporal_fade"),
+                      "applies to the temporal term only (set temporal_weight > 0)");
+  }
   c.contour.spacing_px = r.Double("model_spacing_px", c.contour.spacing_px, 0.25, 50);
   r.Finish();
   return o;
@@ -152,7 +161,9 @@ class CeresRefine final : public SearchStage {
             {&ctx.cameras()[c], &observations[c].distance_transform, &observations[c].fragments});
       }
       ContourFit fit(ctx.model(), std::move(views), o_.contour);
-      if (ctx.prediction().size() == start.size()) fit.SetTemporalCentre(ctx.prediction());
+      if (ctx.prediction().size() == start.size()) {
+        fit.SetTemporalCentre(ctx.prediction(), TemporalFactors(ctx));
+      }
       const ContourFitResult r = fit.Run(start);
       ctx.CountResidualEvaluations(r.residual_evaluations);
       refined = r.x;
@@ -167,6 +178,20 @@ class CeresRefine final : public SearchStage {
   }
 
  private:
+  // The temporal term's factor per coordinate (empty without temporal_fade): a limb that moves
+  // is not pulled back to where it was, a still one is.
+  Eigen::VectorXd TemporalFactors(const SearchContext& ctx) const {
+    const Eigen::VectorXd& m = ctx.recent_motion();
+    if (o_.temporal_fade <= 0 || m.size() != ctx.model().StateSize()) return {};
+    Eigen::VectorXd f(m.size());
+    for (int d = 0; d < m.size(); ++d) {
+      const double unit = ctx.model().dof_kinds()[d] == DofKind::kTranslation ? 100.0 : 1.0;
+      const double r = m[d] / (o_.temporal_fade * unit);
+      f[d] = 1.0 / (1.0 + r * r);
+    }
+    return f;
+  }
+
   State RunPsi(const State& start, SearchContext& ctx) const {
     const int d = static_cast<int>(start.size());
     Eigen::VectorXd scale(d);
@@ -206,5 +231,7 @@ MOCAP_DEFINE_PLUGIN(
     "coverage_weight (1): contours: weight of the observation->model term\n"
     "prior_weight (1e-4): contours: pull to the start per 100 mm / 1 rad\n"
     "temporal_weight (0): contours: pull to the frame's prediction, the same units\n"
+    "temporal_fade (0): contours: the pull fades on coordinates whose recent motion per "
+    "frame passes this many units\n"
     "model_spacing_px (2): contours: model fragment spacing\n"
     "step_mm (4), step_rad (0.02): psi: central-difference steps")

@@ -65,8 +65,12 @@ class ContourFit {
   ContourFit(const BodyModel& model, std::vector<ContourFitView> views,
              const ContourFitOptions& options);
 
-  // The temporal term's centre xbar (used when temporal_weight > 0).
-  void SetTemporalCentre(const State& centre) { temporal_centre_ = centre; }
+  // The temporal term's centre xbar (used when temporal_weight > 0), and optionally a factor
+  // per coordinate on its weight (empty: 1 everywhere).
+  void SetTemporalCentre(const State& centre, Eigen::VectorXd factors = {}) {
+    temporal_centre_ = centre;
+    temporal_factor_ = std::move(factors);
+  }
   // Rounds of (Linearize at x, solve) from `start` (clamped into the limits).
   ContourFitResult Run(const State& start);
 
@@ -102,6 +106,7 @@ class ContourFit {
   int dofs_ = 0;
   State prior_centre_;
   State temporal_centre_;
+  Eigen::VectorXd temporal_factor_;
   bool has_prior_centre_ = false;
   Eigen::VectorXd unit_;
   std::vector<Sample> samples_;

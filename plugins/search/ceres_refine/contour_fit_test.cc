@@ -141,6 +141,21 @@ TEST_F(ContourFitOnSyntheticFrame, TheTemporalTermHoldsTheFitNearItsCentre) {
   EXPECT_LT(EndpointError(free_fit.Run(start).x), EndpointError(start) - 20.0);
 }
 
+// Per-coordinate factors on the temporal term (the plugin's temporal_fade): zero where the body
+// moves frees those coordinates of the pull, and a factor of one everywhere is the plain term.
+TEST_F(ContourFitOnSyntheticFrame, TemporalFactorsFreeTheCoordinatesThatMove) {
+  const State start = Perturbed(25.0, 0.08);
+  ContourFitOptions held;
+  held.temporal_weight = 1e4;
+  ContourFit faded(model(), Views(), held);
+  faded.SetTemporalCentre(start, Eigen::VectorXd::Zero(start.size()));
+  EXPECT_LT(EndpointError(faded.Run(start).x), EndpointError(start) - 20.0);
+  ContourFit ones(model(), Views(), held), plain(model(), Views(), held);
+  ones.SetTemporalCentre(start, Eigen::VectorXd::Ones(start.size()));
+  plain.SetTemporalCentre(start);
+  EXPECT_EQ(ones.Run(start).x, plain.Run(start).x);
+}
+
 // The plugin: with ocm it takes the contour method, counts its own work and never returns a
 // pose that psi scores worse than the start.
 TEST_F(ContourFitOnSyntheticFrame, ThePluginRefinesThroughTheLikelihoodsTransforms) {
