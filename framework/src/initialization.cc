@@ -680,28 +680,34 @@ State AutoStartState(Tracker* tracker, const SequenceReader& sequence, int first
   return start;
 }
 
-Json FitGirth(const std::function<std::unique_ptr<Tracker>(const Json&)>& make_tracker,
-              const Json& model_options, const SequenceReader& sequence, int first,
-              const std::vector<cv::Mat>& backgrounds, const std::vector<cv::Mat>& masks,
-              const State& start, const GirthFitOptions& options, std::string* description) {
+Json GirthModelOptions(const Json& model_options, double girth,
+                       const std::function<void(const Json&)>& build) {
   if (model_options.contains("girth")) {
     throw ConfigError("/start/girth/fit", "the model's options already give a girth (" +
                                               model_options["girth"].dump() + ")");
   }
+  Json o = model_options;
+  o["girth"] = girth;
+  try {
+    build(o);
+  } catch (const ConfigError& e) {
+    throw ConfigError("/start/girth/fit",
+                      std::string("the model cannot change its girth: ") + e.what());
+  }
+  return o;
+}
+
+Json FitGirth(const std::function<std::unique_ptr<Tracker>(const Json&)>& make_tracker,
+              const Json& model_options, const SequenceReader& sequence, int first,
+              const std::vector<cv::Mat>& backgrounds, const std::vector<cv::Mat>& masks,
+              const State& start, const GirthFitOptions& options, std::string* description) {
   const std::vector<cv::Mat> images = sequence.Images(first);
   const int n = 1 + static_cast<int>(std::floor((options.max - options.min) / options.step + 1e-9));
   std::vector<double> girths, costs;
   for (int i = 0; i < n; ++i) {
     const double g = options.min + i * options.step;
-    Json o = model_options;
-    o["girth"] = g;
     std::unique_ptr<Tracker> tracker;
-    try {
-      tracker = make_tracker(o);
-    } catch (const ConfigError& e) {
-      throw ConfigError("/start/girth/fit",
-                        std::string("the model cannot change its girth: ") + e.what());
-    }
+    GirthModelOptions(model_options, g, [&](const Json& o) { tracker = make_tracker(o); });
     tracker->StartSequence(sequence.cameras(), backgrounds, masks);
     tracker->Start(start, "the girth fit's start");
     tracker->PrepareFrame(first, images);
@@ -719,7 +725,7 @@ Json FitGirth(const std::function<std::unique_ptr<Tracker>(const Json&)>& make_t
     if (curvature > 0) girth += 0.5 * options.step * (a - c) / curvature;
   }
   Json out = model_options;
-  out["girth"] = girth;
+  out["girth"] = girth;  // GirthModelOptions accepted the options with a girth above
   if (description) {
     std::ostringstream d;
     d << "girth " << std::fixed << std::setprecision(3) << girth

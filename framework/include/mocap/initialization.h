@@ -156,6 +156,13 @@ State AutoStartState(Tracker* tracker, const SequenceReader& sequence, int first
                      const SubjectEstimate& subject, const AutoStartOptions& options,
                      std::string* description);
 
+// The model options `model_options` with "girth" set to `girth`, after `build` (which makes
+// what the caller needs from them: a model, a tracker) accepted them. Throws ConfigError at
+// /start/girth/fit when the options already give a girth, or when `build` throws ConfigError
+// (a model without the option "girth").
+Json GirthModelOptions(const Json& model_options, double girth,
+                       const std::function<void(const Json&)>& build);
+
 // The girth fit: `make_tracker` builds a tracker for model options (the caller's manifest and
 // seed); `model_options` are the run's. Each girth's tracker scores `start` on frame `first`.
 // Returns the model options with "girth" set and describes the scores in *description. Throws

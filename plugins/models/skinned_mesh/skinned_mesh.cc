@@ -33,6 +33,13 @@
 namespace mocap {
 namespace {
 
+// The links' names in order: what BoneLinks and ApplyGirth take.
+std::vector<std::string> LinkNames(const std::vector<LinkInfo>& links) {
+  std::vector<std::string> names;
+  for (const LinkInfo& l : links) names.push_back(l.name);
+  return names;
+}
+
 constexpr double kDeg = M_PI / 180.0;
 
 // Many mesh bones map onto one tracking link: BoneLinks (skinned_mesh.h), the rule the mocap
@@ -225,11 +232,7 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
       x_rest_ = SkeletonBodyModel::DefaultPose();
       skin = GenerateSkinnedMesh(*this, p.segments);
       for (size_t b = 0; b < skin.bones.size(); ++b) bone_link.push_back(static_cast<int>(b));
-      if (p.girth != 1.0) {
-        std::vector<std::string> link_names;
-        for (const LinkInfo& l : links()) link_names.push_back(l.name);
-        ApplyGirth(p.girth, link_names, &skin);
-      }
+      if (p.girth != 1.0) ApplyGirth(p.girth, LinkNames(links()), &skin);
     } else {
       skin = std::move(p.skin);
       bone_link = std::move(p.bone_link);
@@ -385,8 +388,7 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
           user[it.key()] = l;
         }
       }
-      std::vector<std::string> link_names;
-      for (const auto& li : links) link_names.push_back(li.name);
+      const std::vector<std::string> link_names = LinkNames(links);
       p.bone_link = BoneLinks(p.skin, link_names, user);
       FitMeshJoints(p.skin, p.bone_link, links, ankles, mesh_node, &p.joints, &p.dims);
       if (p.girth != 1.0) ApplyGirth(p.girth, link_names, &p.skin);
