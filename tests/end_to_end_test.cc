@@ -127,6 +127,41 @@ TEST_F(EndToEnd, SetChangesTheRunAndIsRecorded) {
   EXPECT_EQ(provenance["manifest"]["search"][0]["options"]["particles"], 10);
 }
 
+// /output/truth_optimum refines the true state on every frame for the diagnosis: each frame
+// records the optimum's cost (never above the true state's: the refinement keeps its start
+// otherwise) and error, and the run's own estimates and counts are those of a run without it.
+TEST_F(EndToEnd, TruthOptimumIsRecordedAndLeavesTheTrackAsItIs) {
+  const std::string dir = testing::FreshDir("e2e_truth_optimum");
+  Json plain = TinyManifest(Data());
+  Json with = plain;
+  with["output"]["truth_optimum"] = true;
+  const std::string run = " --max-frames 2" + kPlugins;
+  ASSERT_EQ(testing::Shell(
+                kMocap + " run " + WriteManifest(dir, plain) + " --out " + dir + "/plain" + run,
+                dir + "/log"),
+            0)
+      << ReadFile(dir + "/log");
+  ASSERT_EQ(
+      testing::Shell(kMocap + " run " + WriteManifest(dir, with) + " --out " + dir + "/with" + run,
+                     dir + "/log2"),
+      0)
+      << ReadFile(dir + "/log2");
+  const auto a = Lines(dir + "/plain/tiny/frames.jsonl");
+  const auto b = Lines(dir + "/with/tiny/frames.jsonl");
+  ASSERT_EQ(a.size(), 3u);
+  ASSERT_EQ(b.size(), 3u);
+  for (size_t i = 1; i < a.size(); ++i) {
+    const Json fa = Json::parse(a[i]), fb = Json::parse(b[i]);
+    EXPECT_EQ(fa["pose"], fb["pose"]) << "frame " << i;
+    EXPECT_EQ(fa["evaluations"], fb["evaluations"]);
+    EXPECT_FALSE(fa.contains("cost_truth_optimum"));
+    ASSERT_TRUE(fb.contains("cost_truth_optimum")) << b[i];
+    EXPECT_LE(fb["cost_truth_optimum"].get<double>(), fb["cost_truth"].get<double>());
+    // The cone body renders the walk itself: the optimum stays by the true state.
+    EXPECT_LT(fb["truth_optimum_error_mm"].get<double>(), 20.0) << b[i];
+  }
+}
+
 TEST_F(EndToEnd, SameSeedSameResultsWithOneOrTwoThreads) {
   const std::string dir = testing::FreshDir("e2e_threads");
   const std::string manifest = WriteManifest(dir, TinyManifest(Data()));

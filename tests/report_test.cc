@@ -143,6 +143,27 @@ TEST(ReportDiagnosis, SharesLostTrackAndJointMeansAreTheHandComputedOnes) {
   EXPECT_FALSE(fs::exists(out + "/report/per_joint_walk.png"));
 }
 
+// With /output/truth_optimum the truth's cost is the cheaper of the true state and its
+// refinement: an estimate cheaper than the true state but dearer than the optimum near it is a
+// search failure, not the likelihood's.
+TEST(ReportDiagnosis, TheTruthsRefinedOptimumIsTheTruthsCost) {
+  const std::string out = testing::FreshDir("report_truth_optimum");
+  std::vector<Json> f = {Frame(0, 100, 1.0, 2.0), Frame(1, 100, 1.0, 2.0), Frame(2, 100, 1.0, 0.5)};
+  f[0]["cost_truth_optimum"] = 0.5;  // the optimum near the truth beats the estimate: search
+  f[1]["cost_truth_optimum"] = 1.5;  // still dearer than the estimate: likelihood
+  WriteFrames(out + "/r", f);        // frame 2 records no optimum: its true state decides
+  WriteFileAtomic(
+      out + "/summary.json",
+      Json{{"experiment", "hand"}, {"runs", Json::array({RunSummary("r", "data/jump", "A")})}}
+          .dump());
+  ASSERT_EQ(testing::Shell(kMocap + " report --no-plots " + out, out + "/../truth_optimum.log"), 0)
+      << ReadFile(out + "/../truth_optimum.log");
+  const Json report = Json::parse(ReadFile(out + "/report.json"));
+  const Json& g = GroupOf(report, "jump", "A");
+  EXPECT_EQ(g["search_failed_frames"], 2);
+  EXPECT_EQ(g["likelihood_failed_frames"], 1);
+}
+
 TEST(ReportDiagnosis, NoPlotsWritesTheJsonAndNoPictures) {
   const std::string out = HandMadeResults("report_no_plots");
   ASSERT_EQ(testing::Shell(kMocap + " report --no-plots " + out, out + "/../report_no_plots.log"),

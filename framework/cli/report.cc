@@ -114,7 +114,7 @@ struct RunDiagnosis {
   bool has_frames = false;  // frames.jsonl found and read
   std::vector<double> frame, error_mm;
   int costed = 0;             // frames with cost_estimate and cost_truth
-  int search_failed = 0;      // cost_truth < cost_estimate
+  int search_failed = 0;      // cost_truth (or cost_truth_optimum) < cost_estimate
   int likelihood_failed = 0;  // cost_estimate <= cost_truth and error_mm > kLikelihoodFailureMm
   int lost_events = 0, longest_lost = 0;  // in frames
   bool has_joints = false;                // some frame records joint_error_mm
@@ -158,7 +158,11 @@ RunDiagnosis ReadRunDiagnosis(const std::string& path, const std::string& name) 
     };
     const double frame = number(f, "frame", false);
     const double err = number(f, "error_mm", true);  // absent without ground truth
-    const double ce = number(f, "cost_estimate", true), ct = number(f, "cost_truth", true);
+    const double ce = number(f, "cost_estimate", true);
+    // The truth's cost: with /output/truth_optimum the cheaper of the true state and the model's
+    // refined fit near it (the true state of a rendered clip only approximates the model).
+    const double ct =
+        std::fmin(number(f, "cost_truth", true), number(f, "cost_truth_optimum", true));
     d.frame.push_back(frame);
     d.error_mm.push_back(err);
     if (std::isfinite(ce) && std::isfinite(ct)) {
@@ -299,8 +303,10 @@ int Report(const std::vector<std::string>& args) {
           "each run's frames.jsonl, per sequence and configuration: the share of frames where "
           "the search failed (the true pose costs less than the estimate) and where the "
           "likelihood failed (the estimate costs no more than the true pose and is more than 50 "
-          "mm off), lost-track events (runs of consecutive frames above 150 mm: their number "
-          "over all runs and the longest, in frames), and the mean error per joint (the 15 "
+          "mm off; with /output/truth_optimum the true pose's cost is the cheaper of the true "
+          "state and its refinement), lost-track events (runs of consecutive frames above 150 mm: "
+          "their number over all runs and the longest, in frames), and the mean error per joint "
+          "(the 15 "
           "joints of the metric; '-' for results recorded without them). Writes these to "
           "OUT/report.json, and the pictures OUT/report/error_over_frames_<sequence>_<config>.png "
           "(the error of each run per frame, with the 150 mm line) and "

@@ -45,19 +45,11 @@ void ValidateRuns(const std::vector<RunSpec>& runs, const PluginRegistry& regist
     // The /start block's keys, and a girth fit needs a model that takes a girth.
     const StartOptions start =
         ReadStartOptions(ConfigNode(m.contains("start") ? m["start"] : Json(), "/start"));
-    if (start.girth.fit) {
-      Json o = OptionsOf(m["model"]);
-      if (o.contains("girth")) {
-        throw ConfigError("/start/girth/fit",
-                          "the model's options already give a girth (" + o["girth"].dump() + ")");
-      }
-      o["girth"] = 1.0;
-      try {
-        const Tracker probe(registry, m, o, run.seed);
-      } catch (const ConfigError& e) {
-        throw ConfigError("/start/girth/fit",
-                          std::string("the model cannot change its girth: ") + e.what());
-      }
+    if (start.girth.fit) {  // the model alone, built with a girth, runs its option parser
+      GirthModelOptions(OptionsOf(m["model"]), 1.0, [&](const Json& o) {
+        registry.CreateModel(m["model"]["type"].get<std::string>(), ConfigNode(o, "/model/options"),
+                             "/model/type");
+      });
     }
   }
 }
@@ -142,6 +134,21 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   std::optional<EndpointRegistration> registration;
   if (method == StartMethod::kTruth) registration.emplace(model, init, seq.endpoints()[first]);
   const int overlays = m.value("output", Json::object()).value("overlays", 3);
+  // /output/truth_optimum: the true state refined by ceres_refine on each frame, so that the
+  // diagnosis compares the estimate with the model's own best fit near the truth. The true
+  // state of a rendered clip is the inverse kinematics of a richer skeleton (a bending spine,
+  // collar bones), which the model's rigid torso reproduces only approximately: its raw cost
+  // overstates how often the likelihood prefers a wrong pose.
+  std::shared_ptr<SearchStage> truth_refiner;
+  if (m.value("output", Json::object()).value("truth_optimum", false) &&
+      static_cast<int>(seq.states().size()) > first &&
+      seq.states()[first].size() == model.StateSize()) {
+    truth_refiner = registry.CreateSearch(
+        "ceres_refine", ConfigNode(Json(), "/output/truth_optimum"), "/output/truth_optimum");
+    truth_refiner->Configure(
+        model, {tracker->likelihood().decomposable(), static_cast<int>(model.links().size()),
+                tracker->likelihood().provides_distance_transforms()});
+  }
 
   // Everything goes to a private folder first and is renamed into place when the run is
   // complete; the results folder is locked (ResultsFolderLock), so no other writer shares it.
@@ -217,6 +224,20 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
       if (diag.link.cols() > 0) {
         record["link_cost_estimate"] = StateToJson(diag.link.row(0).transpose());
         record["link_cost_truth"] = StateToJson(diag.link.row(1).transpose());
+      }
+      if (truth_refiner) {
+        // Its own context on the prepared frame: the run's counts and random numbers untouched.
+        SearchContext refine_ctx(model, tracker->likelihood(), run.seed);
+        refine_ctx.SetCameras(seq.cameras());
+        const State optimum = truth_refiner->Run(seq.states()[f], refine_ctx);
+        CostBatch o;
+        tracker->likelihood().Evaluate({optimum}, &o);
+        record["cost_truth_optimum"] = o.total[0];
+        if (has_truth) {
+          const Endpoints e =
+              registration ? registration->Apply(optimum) : model.ComputeEndpoints(optimum);
+          record["truth_optimum_error_mm"] = AbsoluteError(e, seq.endpoints()[f]);
+        }
       }
     } else {
       CostBatch diag;

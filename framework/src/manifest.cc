@@ -75,6 +75,7 @@ TopLevel ReadTopLevel(const Json& m, bool allow_grid) {
     ConfigReader o(r.Child("output"));
     o.String("dir", "");
     o.Int("overlays", 3, 0, 1000);
+    o.Bool("truth_optimum", false);
     o.Finish();
   }
   if (allow_grid) r.Child("grid");
