@@ -52,6 +52,7 @@ set(MOCAP_TOOLS_SOURCES
   src/overlay.cc
   src/plot.cc
   src/prediction.cc
+  src/smoothing.cc
   src/provenance.cc
   src/results_folder.cc
   src/sequence.cc
@@ -159,6 +160,7 @@ if(MOCAP_BUILD_TESTS)
     src/particles_test.cc
     src/plot_test.cc
     src/prediction_test.cc
+    src/smoothing_test.cc
     src/profile_test.cc
     src/render_test.cc
     src/sequence_test.cc

@@ -49,6 +49,21 @@ std::vector<std::string> Lines(const std::string& path) {
   return lines;
 }
 
+// Runs `plain` and `with` (the same manifest, one key apart) into dir/plain and dir/with and
+// returns their runs' frames.jsonl lines; {} (and a test failure naming the log) when one fails.
+std::pair<std::vector<std::string>, std::vector<std::string>> RunPlainAndWith(
+    const std::string& dir, const Json& plain, const Json& with, const std::string& args) {
+  for (const auto& [name, m] : {std::pair<std::string, Json>{"plain", plain}, {"with", with}}) {
+    const std::string log = dir + "/" + name + ".log";
+    const std::string cmd = kMocap + " run " + WriteManifest(dir, m) + " --out " + dir + "/" + name;
+    if (testing::Shell(cmd + args, log) != 0) {
+      ADD_FAILURE() << cmd << "\n" << ReadFile(log);
+      return {};
+    }
+  }
+  return {Lines(dir + "/plain/tiny/frames.jsonl"), Lines(dir + "/with/tiny/frames.jsonl")};
+}
+
 class EndToEnd : public ::testing::Test {
  protected:
   static std::string Data() { return std::string(MOCAP_BINARY_DIR) + "/test_output/e2e_walk"; }
@@ -135,19 +150,7 @@ TEST_F(EndToEnd, TruthOptimumIsRecordedAndLeavesTheTrackAsItIs) {
   Json plain = TinyManifest(Data());
   Json with = plain;
   with["output"]["truth_optimum"] = true;
-  const std::string run = " --max-frames 2" + kPlugins;
-  ASSERT_EQ(testing::Shell(
-                kMocap + " run " + WriteManifest(dir, plain) + " --out " + dir + "/plain" + run,
-                dir + "/log"),
-            0)
-      << ReadFile(dir + "/log");
-  ASSERT_EQ(
-      testing::Shell(kMocap + " run " + WriteManifest(dir, with) + " --out " + dir + "/with" + run,
-                     dir + "/log2"),
-      0)
-      << ReadFile(dir + "/log2");
-  const auto a = Lines(dir + "/plain/tiny/frames.jsonl");
-  const auto b = Lines(dir + "/with/tiny/frames.jsonl");
+  const auto [a, b] = RunPlainAndWith(dir, plain, with, " --max-frames 2" + kPlugins);
   ASSERT_EQ(a.size(), 3u);
   ASSERT_EQ(b.size(), 3u);
   for (size_t i = 1; i < a.size(); ++i) {
@@ -160,6 +163,39 @@ TEST_F(EndToEnd, TruthOptimumIsRecordedAndLeavesTheTrackAsItIs) {
     // The cone body renders the walk itself: the optimum stays by the true state.
     EXPECT_LT(fb["truth_optimum_error_mm"].get<double>(), 20.0) << b[i];
   }
+}
+
+// /smoothing reports the track smoothed over +-lag frames: the tracking itself is the same as
+// without it (raw_pose), the ends are raw, and an inner frame's position is the quadratic
+// Savitzky-Golay combination of the raw ones.
+TEST_F(EndToEnd, SmoothingReportsTheSmoothedTrackAndTracksAsWithout) {
+  const std::string dir = testing::FreshDir("e2e_smoothing");
+  Json plain = TinyManifest(std::string(MOCAP_BINARY_DIR) + "/test_output/e2e_walk6");
+  plain["dataset"]["synthesize"]["frames"] = 6;
+  Json with = plain;
+  with["smoothing"] = {{"lag", 2}};
+  const auto [a, b] = RunPlainAndWith(dir, plain, with, kPlugins);
+  ASSERT_EQ(a.size(), 7u);
+  ASSERT_EQ(b.size(), 7u);
+  std::vector<Json> raw, smoothed;
+  for (size_t i = 1; i < a.size(); ++i) {
+    const Json fa = Json::parse(a[i]), fb = Json::parse(b[i]);
+    EXPECT_EQ(fb["raw_pose"], fa["pose"]) << "frame " << i - 1;
+    EXPECT_EQ(fb["raw_error_mm"], fa["error_mm"]);
+    raw.push_back(fa["pose"]);
+    smoothed.push_back(fb["pose"]);
+  }
+  EXPECT_EQ(smoothed[0], raw[0]);
+  EXPECT_EQ(smoothed[5], raw[5]);
+  EXPECT_NE(smoothed[2], raw[2]);
+  const double w[5] = {-3 / 35.0, 12 / 35.0, 17 / 35.0, 12 / 35.0, -3 / 35.0};
+  for (int d = 0; d < 3; ++d) {  // the torso's position, mm
+    double expected = 0;
+    for (int k = 0; k < 5; ++k) expected += w[k] * raw[k][d].get<double>();
+    EXPECT_NEAR(smoothed[2][d].get<double>(), expected, 1e-9) << "coordinate " << d;
+  }
+  const Json summary = Json::parse(ReadFile(dir + "/with/summary.json"));
+  EXPECT_EQ(summary["runs"][0]["frames"], 6);
 }
 
 TEST_F(EndToEnd, SameSeedSameResultsWithOneOrTwoThreads) {

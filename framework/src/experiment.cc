@@ -25,6 +25,7 @@
 #include "mocap/provenance.h"
 #include "mocap/results_folder.h"
 #include "mocap/sequence.h"
+#include "mocap/smoothing.h"
 #include "mocap/tracker.h"
 
 namespace mocap {
@@ -176,34 +177,30 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
     overlay_frames.push_back(first + (overlays == 1 ? 0 : k * (count - 1) / (overlays - 1)));
   }
   std::vector<double> overlaps, costs, jitters;  // image fit, with or without truth
-  std::optional<Endpoints> previous;
-  for (int f = first; f < first + count; ++f) {
-    const FrameEstimate result = tracker->Track(f, seq.Images(f));
-    const State& x = result.estimate;
+  std::optional<Endpoints> previous, previous_raw;
+  // /smoothing: what is reported (pose, errors, jitter, HumanEva's XML) is the track smoothed
+  // over +-lag frames (smoothing.h), so frame t is scored once frame t + lag is tracked; the
+  // image fit and the diagnosis stay with the raw estimate, which is what the images judged.
+  const int lag = ReadSmoothingOptions(
+                      ConfigNode(m.contains("smoothing") ? m["smoothing"] : Json(), "/smoothing"))
+                      .lag;
+  std::vector<State> track;   // the tracker's raw estimates
+  std::vector<Json> records;  // one per frame, written when the run is complete
+  auto report = [&](int i) {  // the reported estimate of frame first + i, and its errors
+    const int f = first + i;
+    Json& record = records[i];
+    const State x = lag > 0 ? SmoothedState(model, track, i, lag) : track[i];
     const Endpoints est = registration ? registration->Apply(x) : model.ComputeEndpoints(x);
     estimates.push_back(est);
-    evaluations += result.evaluations;
-    if (layer_sum.size() < result.layer_costs.size())
-      layer_sum.resize(result.layer_costs.size(), 0.0);
-    for (size_t l = 0; l < result.layer_costs.size(); ++l) layer_sum[l] += result.layer_costs[l];
-    Json record = {{"frame", f}};
-    double err = NAN;
+    record["pose"] = StateToJson(x);
+    if (lag > 0) record["raw_pose"] = StateToJson(track[i]);
     if (has_truth) {
-      err = AbsoluteError(est, seq.endpoints()[f]);
+      const double err = AbsoluteError(est, seq.endpoints()[f]);
       const double rel = RelativeError(est, seq.endpoints()[f]);
       errors.push_back(err);
       rel_errors.push_back(rel);
       record["error_mm"] = err;
       record["relative_error_mm"] = rel;
-    }
-    record["evaluations"] = result.evaluations;
-    record["layer_costs"] = result.layer_costs;
-    record["pose"] = StateToJson(x);
-    if (result.residual_evaluations > 0) {
-      record["residual_evaluations"] = result.residual_evaluations;
-    }
-    if (m.contains("recovery")) record["recovered"] = result.recovered;
-    if (has_truth) {
       // Per joint, named, for the report's per-joint means (null where a true endpoint is
       // absent).
       const std::array<double, kNumJoints> joint_errors = JointErrors(est, seq.endpoints()[f]);
@@ -211,6 +208,37 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
       for (int j = 0; j < kNumJoints; ++j) joints[JointName(j)] = joint_errors[j];
       record["joint_error_mm"] = std::move(joints);
     }
+    if (previous) {
+      const double jitter = AbsoluteError(est, *previous);
+      record["jitter_mm"] = jitter;
+      jitters.push_back(jitter);
+    }
+    previous = est;
+  };
+  for (int f = first; f < first + count; ++f) {
+    const FrameEstimate result = tracker->Track(f, seq.Images(f));
+    const State& x = result.estimate;
+    track.push_back(x);
+    evaluations += result.evaluations;
+    if (layer_sum.size() < result.layer_costs.size())
+      layer_sum.resize(result.layer_costs.size(), 0.0);
+    for (size_t l = 0; l < result.layer_costs.size(); ++l) layer_sum[l] += result.layer_costs[l];
+    Json record = {{"frame", f}};
+    // The raw estimate's error (for the progress line) and, when smoothing, its jitter too.
+    const Endpoints raw = registration ? registration->Apply(x) : model.ComputeEndpoints(x);
+    double err = NAN;
+    if (has_truth) {
+      err = AbsoluteError(raw, seq.endpoints()[f]);
+      if (lag > 0) record["raw_error_mm"] = err;
+    }
+    if (lag > 0 && previous_raw) record["raw_jitter_mm"] = AbsoluteError(raw, *previous_raw);
+    previous_raw = raw;
+    record["evaluations"] = result.evaluations;
+    record["layer_costs"] = result.layer_costs;
+    if (result.residual_evaluations > 0) {
+      record["residual_evaluations"] = result.residual_evaluations;
+    }
+    if (m.contains("recovery")) record["recovered"] = result.recovered;
     // Diagnostics: the cost of the estimate and of the true pose (when the sequence's states fit
     // the model). truth < estimate means the search missed; truth > estimate means the
     // likelihood prefers a wrong pose.
@@ -258,13 +286,8 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
       record["silhouette_overlap"] = overlap;
       for (double o : overlap) overlaps.push_back(o);
     }
-    if (previous) {
-      const double jitter = AbsoluteError(est, *previous);
-      record["jitter_mm"] = jitter;
-      jitters.push_back(jitter);
-    }
-    previous = est;
-    lines << record.dump() << "\n";
+    records.push_back(std::move(record));
+    if (f - first >= lag) report(f - first - lag);
     if (std::find(overlay_frames.begin(), overlay_frames.end(), f) != overlay_frames.end()) {
       char name[64];
       std::snprintf(name, sizeof(name), "/overlay_%05d.png", f);
@@ -291,8 +314,10 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
       }
     }
   }
+  for (int i = std::max(0, count - lag); i < count; ++i) report(i);  // the last lag frames
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  for (const Json& record : records) lines << record.dump() << "\n";
   WriteFileAtomic(run_dir + "/frames.jsonl", lines.str());
   // A HumanEva trial also gets the official XML, whose <Error> is error.m's (humaneva.h).
   if (seq.header().extra.contains("humaneva") && has_truth) {

@@ -6,6 +6,7 @@
 #include "mocap/initialization.h"
 #include "mocap/io.h"
 #include "mocap/prediction.h"
+#include "mocap/smoothing.h"
 #include "mocap/tracker.h"
 
 namespace mocap {
@@ -71,6 +72,7 @@ TopLevel ReadTopLevel(const Json& m, bool allow_grid) {
   CreatePrediction(r.Child("prediction"));  // its own validation: type and options
   ReadRecoveryOptions(r.Child("recovery"));
   ReadStartOptions(r.Child("start"));  // the pose's links are checked against the model later
+  ReadSmoothingOptions(r.Child("smoothing"));
   {
     ConfigReader o(r.Child("output"));
     o.String("dir", "");
