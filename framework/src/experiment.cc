@@ -184,13 +184,16 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   const int lag = ReadSmoothingOptions(
                       ConfigNode(m.contains("smoothing") ? m["smoothing"] : Json(), "/smoothing"))
                       .lag;
+  auto endpoints_of = [&](const State& x) {  // the joints the metric compares
+    return registration ? registration->Apply(x) : model.ComputeEndpoints(x);
+  };
   std::vector<State> track;   // the tracker's raw estimates
   std::vector<Json> records;  // one per frame, written when the run is complete
   auto report = [&](int i) {  // the reported estimate of frame first + i, and its errors
     const int f = first + i;
     Json& record = records[i];
     const State x = lag > 0 ? SmoothedState(model, track, i, lag) : track[i];
-    const Endpoints est = registration ? registration->Apply(x) : model.ComputeEndpoints(x);
+    const Endpoints est = endpoints_of(x);
     estimates.push_back(est);
     record["pose"] = StateToJson(x);
     if (lag > 0) record["raw_pose"] = StateToJson(track[i]);
@@ -225,7 +228,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
     for (size_t l = 0; l < result.layer_costs.size(); ++l) layer_sum[l] += result.layer_costs[l];
     Json record = {{"frame", f}};
     // The raw estimate's error (for the progress line) and, when smoothing, its jitter too.
-    const Endpoints raw = registration ? registration->Apply(x) : model.ComputeEndpoints(x);
+    const Endpoints raw = endpoints_of(x);
     double err = NAN;
     if (has_truth) {
       err = AbsoluteError(raw, seq.endpoints()[f]);
@@ -262,9 +265,8 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
         tracker->likelihood().Evaluate({optimum}, &o);
         record["cost_truth_optimum"] = o.total[0];
         if (has_truth) {
-          const Endpoints e =
-              registration ? registration->Apply(optimum) : model.ComputeEndpoints(optimum);
-          record["truth_optimum_error_mm"] = AbsoluteError(e, seq.endpoints()[f]);
+          record["truth_optimum_error_mm"] =
+              AbsoluteError(endpoints_of(optimum), seq.endpoints()[f]);
         }
       }
     } else {
