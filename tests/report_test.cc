@@ -145,13 +145,15 @@ TEST(ReportDiagnosis, SharesLostTrackAndJointMeansAreTheHandComputedOnes) {
 
 // With /output/truth_optimum the truth's cost is the cheaper of the true state and its
 // refinement: an estimate cheaper than the true state but dearer than the optimum near it is a
-// search failure, not the likelihood's.
+// search failure, not the likelihood's. A smoothed run is judged by its raw estimate's error.
 TEST(ReportDiagnosis, TheTruthsRefinedOptimumIsTheTruthsCost) {
   const std::string out = testing::FreshDir("report_truth_optimum");
-  std::vector<Json> f = {Frame(0, 100, 1.0, 2.0), Frame(1, 100, 1.0, 2.0), Frame(2, 100, 1.0, 0.5)};
+  std::vector<Json> f = {Frame(0, 100, 1.0, 2.0), Frame(1, 100, 1.0, 2.0), Frame(2, 100, 1.0, 0.5),
+                         Frame(3, 100, 1.0, 2.0)};
   f[0]["cost_truth_optimum"] = 0.5;  // the optimum near the truth beats the estimate: search
   f[1]["cost_truth_optimum"] = 1.5;  // still dearer than the estimate: likelihood
-  WriteFrames(out + "/r", f);        // frame 2 records no optimum: its true state decides
+  f[3]["raw_error_mm"] = 40.0;       // smoothed: the raw estimate, 40 mm off, is judged
+  WriteFrames(out + "/r", f);        // frames 2 and 3 record no optimum: their true state decides
   WriteFileAtomic(
       out + "/summary.json",
       Json{{"experiment", "hand"}, {"runs", Json::array({RunSummary("r", "data/jump", "A")})}}

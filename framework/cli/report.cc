@@ -158,6 +158,8 @@ RunDiagnosis ReadRunDiagnosis(const std::string& path, const std::string& name) 
     };
     const double frame = number(f, "frame", false);
     const double err = number(f, "error_mm", true);  // absent without ground truth
+    // The diagnosis judges the estimate the costs are of: the raw one when the run smoothed.
+    const double raw_err = f.contains("raw_error_mm") ? number(f, "raw_error_mm", true) : err;
     const double ce = number(f, "cost_estimate", true);
     // The truth's cost: with /output/truth_optimum the cheaper of the true state and the model's
     // refined fit near it (the true state of a rendered clip only approximates the model).
@@ -169,7 +171,7 @@ RunDiagnosis ReadRunDiagnosis(const std::string& path, const std::string& name) 
       ++d.costed;
       if (ct < ce) {
         ++d.search_failed;
-      } else if (err > kLikelihoodFailureMm) {
+      } else if (raw_err > kLikelihoodFailureMm) {
         ++d.likelihood_failed;
       }
     }
