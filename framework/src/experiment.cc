@@ -146,9 +146,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
       seq.states()[first].size() == model.StateSize()) {
     truth_refiner = registry.CreateSearch(
         "ceres_refine", ConfigNode(Json(), "/output/truth_optimum"), "/output/truth_optimum");
-    truth_refiner->Configure(
-        model, {tracker->likelihood().decomposable(), static_cast<int>(model.links().size()),
-                tracker->likelihood().provides_distance_transforms()});
+    truth_refiner->Configure(model, tracker->capabilities());
   }
 
   // Everything goes to a private folder first and is renamed into place when the run is

@@ -42,17 +42,16 @@ State SmoothedState(const BodyModel& model, const std::vector<State>& track, int
       x[d] += w[k + h] * v;
     }
   }
-  // Into the limits: a full turn wraps (as ReflectIntoLimits does), anything else is clamped (the
-  // weights at the window's ends are negative, so a limb held at its limit can overshoot it).
+  // Into the limits: clamped (the weights at the window's ends are negative, so a limb held at its
+  // limit can overshoot it), except a full turn, which ReflectIntoLimits wraps (and leaves the
+  // clamped coordinates as they are).
   const Eigen::VectorXd &lo = model.lower_limits(), &hi = model.upper_limits();
   for (int d = 0; d < x.size(); ++d) {
-    const double range = hi[d] - lo[d];
-    if (model.dof_kinds()[d] != DofKind::kTranslation && range >= 2 * M_PI - 1e-9) {
-      x[d] = lo[d] + std::fmod(std::fmod(x[d] - lo[d], range) + range, range);
-    } else {
-      x[d] = std::clamp(x[d], lo[d], hi[d]);
-    }
+    const bool full_turn =
+        model.dof_kinds()[d] != DofKind::kTranslation && hi[d] - lo[d] >= 2 * M_PI - 1e-9;
+    if (!full_turn) x[d] = std::clamp(x[d], lo[d], hi[d]);
   }
+  model.ReflectIntoLimits(&x);
   return x;
 }
 

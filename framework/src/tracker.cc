@@ -26,6 +26,11 @@ const std::string& TypeOf(const Json& run, const std::string& block) {
 
 }  // namespace
 
+LikelihoodCapabilities Tracker::capabilities() const {
+  return {likelihood_->decomposable(), static_cast<int>(model_->links().size()),
+          likelihood_->provides_distance_transforms()};
+}
+
 Tracker::Tracker(const PluginRegistry& registry, const Json& run, const Json& model_options,
                  std::uint64_t seed) {
   model_ = registry.CreateModel(TypeOf(run, "model"), ConfigNode(model_options, "/model/options"),
@@ -33,9 +38,7 @@ Tracker::Tracker(const PluginRegistry& registry, const Json& run, const Json& mo
   likelihood_ = registry.CreateLikelihood(
       TypeOf(run, "likelihood"), ConfigNode(OptionsOf(run["likelihood"]), "/likelihood/options"),
       "/likelihood/type");
-  const LikelihoodCapabilities caps{likelihood_->decomposable(),
-                                    static_cast<int>(model_->links().size()),
-                                    likelihood_->provides_distance_transforms()};
+  const LikelihoodCapabilities caps = capabilities();
   const Json& search = run.at("search");
   if (!search.is_array() || search.empty()) {
     throw ConfigError("/search", "must be a non-empty array of search stages");

@@ -76,6 +76,8 @@ class Tracker {
   const std::vector<std::string>& stage_types() const { return stage_types_; }
   // Evaluations per frame of all stages (known once the stages are configured).
   std::int64_t samples_per_frame() const { return samples_per_frame_; }
+  // What the likelihood offers its search stages (given to each stage's Configure).
+  LikelihoodCapabilities capabilities() const;
 
   // What is constant over a sequence. Cameras, backgrounds and masks are copied. `masks`: empty,
   // or one ignore mask per camera (SequenceInput::masks; SequenceReader::Masks).

@@ -273,8 +273,7 @@ bool ContourFit::Evaluate(const double* x, double* residuals, double* jacobian) 
   }
   if (HasTemporalTerm()) {
     for (int j = 0; j < d; ++j, ++row) {
-      const double root_t = std::sqrt(options_.temporal_weight *
-                                      (temporal_factor_.size() == d ? temporal_factor_[j] : 1.0));
+      const double root_t = temporal_root_[j];
       residuals[row] = root_t * (x[j] - temporal_centre_[j]) / unit_[j];
       if (jacobian != nullptr) {
         double* jr = jacobian + static_cast<size_t>(row) * d;

@@ -24,6 +24,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -69,7 +70,11 @@ class ContourFit {
   // per coordinate on its weight (empty: 1 everywhere).
   void SetTemporalCentre(const State& centre, Eigen::VectorXd factors = {}) {
     temporal_centre_ = centre;
-    temporal_factor_ = std::move(factors);
+    temporal_root_.resize(centre.size());
+    for (int j = 0; j < centre.size(); ++j) {  // as sqrt(w_time * factor_j), bit for bit
+      temporal_root_[j] = std::sqrt(options_.temporal_weight *
+                                    (factors.size() == centre.size() ? factors[j] : 1.0));
+    }
   }
   // Rounds of (Linearize at x, solve) from `start` (clamped into the limits).
   ContourFitResult Run(const State& start);
@@ -106,7 +111,7 @@ class ContourFit {
   int dofs_ = 0;
   State prior_centre_;
   State temporal_centre_;
-  Eigen::VectorXd temporal_factor_;
+  Eigen::VectorXd temporal_root_;  // sqrt(w_time * factor_j) per coordinate
   bool has_prior_centre_ = false;
   Eigen::VectorXd unit_;
   std::vector<Sample> samples_;
