@@ -165,6 +165,34 @@ TEST_F(EndToEnd, TruthOptimumIsRecordedAndLeavesTheTrackAsItIs) {
   }
 }
 
+// A model with a chest tracks a sequence whose true states are of the rigid torso (the cone
+// walk, 25 coordinates): the run starts from the truth with a straight spine, its diagnosis
+// evaluates that truth, and the chest's block is searched like any other.
+TEST_F(EndToEnd, AChestModelTracksASequenceOfTheRigidTorso) {
+  const std::string dir = testing::FreshDir("e2e_chest");
+  const Json plain = TinyManifest(Data());
+  Json with = plain;
+  with["model"]["options"] = {{"chest", true}};
+  const auto [a, b] = RunPlainAndWith(dir, plain, with, kPlugins);
+  ASSERT_EQ(a.size(), 4u);
+  ASSERT_EQ(b.size(), 4u);
+  bool bent = false;
+  for (size_t i = 1; i < b.size(); ++i) {
+    const Json fa = Json::parse(a[i]), fb = Json::parse(b[i]);
+    ASSERT_EQ(fa["pose"].size(), 25u);
+    ASSERT_EQ(fb["pose"].size(), 28u) << b[i];
+    // The lifted truth is the same pose: it costs what it costs the rigid model (the cone
+    // surfaces differ only by the ring where the torso is cut).
+    ASSERT_TRUE(fb.contains("cost_truth")) << b[i];
+    EXPECT_NEAR(fb["cost_truth"].get<double>(), fa["cost_truth"].get<double>(), 0.03) << b[i];
+    // This budget (120 samples) tracks the walk poorly with either model; the chest's three
+    // coordinates more do not make it much worse.
+    EXPECT_LT(fb["error_mm"].get<double>(), fa["error_mm"].get<double>() + 20.0) << b[i];
+    for (int k = 25; k < 28; ++k) bent = bent || fb["pose"][k].get<double>() != 0.0;
+  }
+  EXPECT_TRUE(bent) << "the chest's block never moved";
+}
+
 // /smoothing reports the track smoothed over +-lag frames: the tracking itself is the same as
 // without it (raw_pose), the ends are raw, and an inner frame's position is the quadratic
 // Savitzky-Golay combination of the raw ones.

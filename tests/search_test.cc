@@ -10,6 +10,7 @@
 #include "mocap/body_model.h"
 #include "mocap/decomposition.h"
 #include "mocap/likelihood.h"
+#include "mocap/skeleton.h"
 #include "test_util.h"
 
 namespace mocap {
@@ -357,6 +358,19 @@ TEST(Decomposition, MarginalCostsFollowTheKinematicChain) {
   o.chain = false;
   o.augment_torso = false;
   EXPECT_EQ(MarginalCosts(*f.model, phi, o), phi);
+  // With the chest (link 12, on the torso; head 1 and upper arms 2, 4 on it): the torso adds
+  // what it added before and the chest; the chest adds the head and the upper arms; the head's
+  // chain runs through the chest to the torso.
+  BodyDimensions d;
+  d.ankles = d.chest = true;
+  const KinematicSkeleton chest(d);
+  Eigen::MatrixXd bits(1, 13);
+  for (int l = 0; l < 13; ++l) bits(0, l) = std::pow(2.0, l);
+  const Eigen::MatrixXd split = MarginalCosts(chest, bits, MarginalOptions());
+  EXPECT_EQ(split(0, 0), 1 + 2 + 4 + 16 + 64 + 256 + 4096);
+  EXPECT_EQ(split(0, 12), 4096 + 2 + 4 + 16 + 1);  // chest~ + the torso's raw cost
+  EXPECT_EQ(split(0, 1), 2 + 4096 + 1);
+  EXPECT_EQ(split(0, 7), 128 + 64 + 1);  // a leg's chain is unchanged
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 #include <set>
 
 #include "mocap/metric.h"
+#include "mocap/skeleton.h"
 #include "mocap/tracker.h"
 
 namespace mocap::cli::bench {
@@ -205,7 +206,7 @@ Figures Measure(const PluginRegistry& registry, const Json& run, const Sequence&
   auto images = [&](int i) { return First(sequence.images[i], nc); };
   tracker.StartSequence(First(seq.cameras(), nc), First(sequence.backgrounds, nc),
                         First(sequence.masks, nc));
-  const State truth = seq.states()[range.first];
+  const State truth = StateForModel(model, seq.states()[range.first]);
   const std::string truth_name = sequence.dir + "/ground_truth/states.csv";
   tracker.Start(truth, truth_name);
 

@@ -13,6 +13,7 @@
 #include "mocap/io.h"
 #include "mocap/manifest.h"
 #include "mocap/motion_export.h"
+#include "mocap/skeleton.h"
 #include "mocap/tracker.h"
 
 namespace po = boost::program_options;
@@ -192,12 +193,12 @@ int Pose(const std::vector<std::string>& args) {
       }
     } else if (state_path.empty()) {
       if (seq->states().empty() || frame >= static_cast<int>(seq->states().size()) ||
-          seq->states()[frame].size() != model->StateSize()) {
+          !StateFitsModel(*model, static_cast<int>(seq->states()[frame].size()))) {
         throw std::runtime_error(seq->dir() + ": no true state of the model at frame " +
                                  std::to_string(frame) +
                                  "; give --state FILE or a starting pose in /start/pose");
       }
-      x = seq->states()[frame];
+      x = StateForModel(*model, seq->states()[frame]);
     }
   }
   if (frame < 0 || frame >= seq->header().frame_count) {

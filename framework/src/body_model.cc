@@ -46,6 +46,18 @@ void BodyModel::ReflectIntoLimits(State* x) const {
   }
 }
 
+std::vector<int> TopologicalOrder(const std::vector<LinkInfo>& links) {
+  std::vector<int> order;
+  if (links.empty()) return order;
+  order.push_back(0);
+  for (size_t k = 0; k < order.size(); ++k) {
+    for (size_t c = 0; c < links.size(); ++c) {
+      if (links[c].parent == order[k]) order.push_back(static_cast<int>(c));
+    }
+  }
+  return order;
+}
+
 Eigen::Matrix3d EulerZXYToMatrix(double a, double b, double c) {
   return (Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ()) *
           Eigen::AngleAxisd(b, Eigen::Vector3d::UnitX()) *

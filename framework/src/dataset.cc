@@ -70,16 +70,16 @@ std::shared_ptr<BodyModel> SynthModel(const Json& synth, const PluginRegistry& r
   return model;
 }
 
-void CheckStateSize(int states, int model_state_size, const std::string& where) {
-  if (states != model_state_size) {
+void CheckStateSize(int states, const BodyModel& model, const std::string& where) {
+  if (!StateFitsModel(model, states)) {
     throw ConfigError("/model", where + " has states of size " + std::to_string(states) +
                                     ", the model's state has size " +
-                                    std::to_string(model_state_size) +
+                                    std::to_string(model.StateSize()) +
                                     " (e.g. cone_body/skinned_mesh option \"ankles\")");
   }
 }
 
-void CheckSequence(const Json& manifest, const SequenceReader& seq, int model_state_size) {
+void CheckSequence(const Json& manifest, const SequenceReader& seq, const BodyModel& model) {
   const FrameRange range = ResolveFrames(manifest, seq, -1);
   const Json absent;
   const StartOptions start = ReadStartOptions(
@@ -98,7 +98,7 @@ void CheckSequence(const Json& manifest, const SequenceReader& seq, int model_st
     }
     return;
   }
-  CheckStateSize(static_cast<int>(seq.states()[range.first].size()), model_state_size,
+  CheckStateSize(static_cast<int>(seq.states()[range.first].size()), model,
                  seq.dir() + "/ground_truth/states.csv");
 }
 
@@ -157,7 +157,7 @@ State StartState(const SequenceReader& seq, const BodyModel& model, int first,
                  std::string* source) {
   if (!seq.states().empty()) {
     if (source != nullptr) *source = seq.dir() + "/ground_truth/states.csv";
-    return seq.states()[first];
+    return StateForModel(model, seq.states()[first]);
   }
   RequireGroundTruth(seq, false);
   const Endpoints& target = seq.endpoints()[first];
@@ -212,10 +212,10 @@ FrameRange ResolveFrames(const Json& manifest, const SequenceReader& seq, int ma
   return r;
 }
 
-void CheckDataset(const Json& manifest, const PluginRegistry& registry, int model_state_size) {
+void CheckDataset(const Json& manifest, const PluginRegistry& registry, const BodyModel& model) {
   const Json& ds = manifest["dataset"];
   if (ds.contains("humaneva")) {
-    CheckSequence(manifest, humaneva::OpenSequence(HumanEvaBlock(ds).options), model_state_size);
+    CheckSequence(manifest, humaneva::OpenSequence(HumanEvaBlock(ds).options), model);
     return;
   }
   const std::string path = ds["path"].get<std::string>();
@@ -225,27 +225,27 @@ void CheckDataset(const Json& manifest, const PluginRegistry& registry, int mode
                                              " holds no sequence (no sequence.json) and "
                                              "/dataset/synthesize is not given");
     }
-    CheckSequence(manifest, SequenceReader(path), model_state_size);
+    CheckSequence(manifest, SequenceReader(path), model);
     return;
   }
   const Json& synth = ds["synthesize"];
   SynthOptions so;
-  auto model = SynthModel(synth, registry, &so);
+  const auto synth_model = SynthModel(synth, registry, &so);
   if (MadeByRequest(path, SynthRequest(synth))) {
-    CheckSequence(manifest, SequenceReader(path), model_state_size);
+    CheckSequence(manifest, SequenceReader(path), model);
     return;
   }
   RefuseForeignFolder(path);
   CheckSynthSources(so, "/dataset/synthesize");
   // Motion capture is fitted with the shared skeleton (ankles unless the request says not);
   // procedural motion is the synth model's own state.
-  int states = model->StateSize();
+  int states = synth_model->StateSize();
   if (!so.mocap.is_null()) {
     BodyDimensions dims;
     dims.ankles = so.mocap.value("ankles", true);
     states = KinematicSkeleton(dims).StateSize();
   }
-  CheckStateSize(states, model_state_size, "the synthesized sequence (/dataset/synthesize)");
+  CheckStateSize(states, model, "the synthesized sequence (/dataset/synthesize)");
   const int first = ds.value("first_frame", 0);
   if (first >= so.frames) {
     throw ConfigError("/dataset/first_frame",

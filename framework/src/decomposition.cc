@@ -8,8 +8,14 @@ Eigen::MatrixXd MarginalCosts(const BodyModel& model, const Eigen::MatrixXd& phi
   const int L = static_cast<int>(links.size());
   Eigen::MatrixXd tilde = phi;
   if (options.augment_torso) {
-    for (int l = 0; l < L; ++l) {
-      if (links[l].parent == 0 || (options.torso_chains && l > 0)) tilde.col(0) += phi.col(l);
+    // The torso, split at the spine or not, adds the links attached to it; with a chest
+    // (skeleton.h) the chest also adds its own children (head, upper arms): it is as weakly
+    // constrained by its own edges as the rigid torso.
+    const int chest = model.LinkIndex("chest");
+    for (int l = 1; l < L; ++l) {
+      const int p = links[l].parent;
+      if (p == 0 || (chest >= 0 && p == chest) || options.torso_chains) tilde.col(0) += phi.col(l);
+      if (chest >= 0 && p == chest) tilde.col(chest) += phi.col(l);
     }
   }
   if (!options.chain) return tilde;

@@ -25,6 +25,7 @@
 #include "mocap/provenance.h"
 #include "mocap/results_folder.h"
 #include "mocap/sequence.h"
+#include "mocap/skeleton.h"
 #include "mocap/smoothing.h"
 #include "mocap/tracker.h"
 
@@ -38,7 +39,7 @@ void ValidateRuns(const std::vector<RunSpec>& runs, const PluginRegistry& regist
     // Building the tracker runs every plugin's option parser and configures every search stage
     // with the model and the likelihood's capabilities; nothing heavy happens here.
     const Tracker tracker(registry, m, OptionsOf(m["model"]), run.seed);
-    CheckDataset(m, registry, tracker.model().StateSize());
+    CheckDataset(m, registry, tracker.model());
     // A starting pose names links of this model, with their value counts.
     if (m.contains("start") && m["start"].contains("pose")) {
       StateFromNamedLinks(m["start"]["pose"], tracker.model(), "/start/pose");
@@ -129,6 +130,9 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   }
   const BodyModel& model = tracker->model();
   tracker->Start(init, init_source);
+  // The sequence's true states as states of the model (a model with a chest: a straight spine).
+  std::vector<State> truth_states;
+  for (const State& s : seq.states()) truth_states.push_back(StateForModel(model, s));
   // Started from the truth, the true endpoints are registered to the model at the first frame
   // (paper §4). Otherwise the joints are the model's own endpoints: a registration to a start
   // that is not the truth would hide the start's error in the offsets.
@@ -142,8 +146,8 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
   // overstates how often the likelihood prefers a wrong pose.
   std::shared_ptr<SearchStage> truth_refiner;
   if (m.value("output", Json::object()).value("truth_optimum", false) &&
-      static_cast<int>(seq.states().size()) > first &&
-      seq.states()[first].size() == model.StateSize()) {
+      static_cast<int>(truth_states.size()) > first &&
+      truth_states[first].size() == model.StateSize()) {
     truth_refiner = registry.CreateSearch(
         "ceres_refine", ConfigNode(Json(), "/output/truth_optimum"), "/output/truth_optimum");
     truth_refiner->Configure(model, tracker->capabilities());
@@ -244,9 +248,9 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
     // the model). truth < estimate means the search missed; truth > estimate means the
     // likelihood prefers a wrong pose.
     double cost = NAN;
-    if (!seq.states().empty() && seq.states()[f].size() == x.size()) {
+    if (!truth_states.empty() && truth_states[f].size() == x.size()) {
       CostBatch diag;
-      tracker->likelihood().Evaluate({x, seq.states()[f]}, &diag);
+      tracker->likelihood().Evaluate({x, truth_states[f]}, &diag);
       cost = diag.total[0];
       record["cost_estimate"] = diag.total[0];
       record["cost_truth"] = diag.total[1];
@@ -258,7 +262,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
         // Its own context on the prepared frame: the run's counts and random numbers untouched.
         SearchContext refine_ctx(model, tracker->likelihood(), run.seed);
         refine_ctx.SetCameras(seq.cameras());
-        const State optimum = truth_refiner->Run(seq.states()[f], refine_ctx);
+        const State optimum = truth_refiner->Run(truth_states[f], refine_ctx);
         CostBatch o;
         tracker->likelihood().Evaluate({optimum}, &o);
         record["cost_truth_optimum"] = o.total[0];

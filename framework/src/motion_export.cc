@@ -183,12 +183,9 @@ std::string BvhText(const Motion& motion) {
   const ExportLayout layout = Layout(model);
   const Eigen::Matrix3d& f = FileFromWorld();
   std::vector<std::vector<int>> children(n);
-  for (int i = 1; i < n; ++i) children[links[i].parent].push_back(i);
-
   std::ostringstream out;
   out << "HIERARCHY\n";
-  // Links are in topological order with one root (body_model.h); write the tree depth first,
-  // which is also the order of the channels in a motion line.
+  // Write the tree depth first, which is also the order of the channels in a motion line.
   std::vector<int> order;
   std::function<void(int, int)> write = [&](int i, int depth) {
     const std::string pad(2 * depth, ' ');
@@ -211,13 +208,16 @@ std::string BvhText(const Motion& motion) {
     }
     out << pad << "}\n";
   };
+  // One tree with its root first; a parent may come after its child (the skeleton's chest).
+  const bool one_tree = static_cast<int>(TopologicalOrder(links).size()) == n;
   for (int i = 1; i < n; ++i) {
-    if (links[i].parent < 0 || links[i].parent >= i) {
+    if (!one_tree || links[i].parent < 0 || links[i].parent >= n) {
       throw std::runtime_error(
-          "BVH export: the model's links are not one tree in topological "
-          "order (link " +
+          "BVH export: the model's links are not one tree rooted at link 0 "
+          "(link " +
           links[i].name + ")");
     }
+    children[links[i].parent].push_back(i);
   }
   write(0, 0);
   char frame_time[64];

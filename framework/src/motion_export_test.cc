@@ -14,8 +14,9 @@ namespace mocap {
 namespace {
 
 // A skeleton with dimensions unlike the defaults, and a few states across its limits.
-Motion TestMotion(bool ankles, int frames, std::uint32_t seed) {
+Motion TestMotion(bool ankles, int frames, std::uint32_t seed, bool chest = false) {
   BodyDimensions d;
+  d.chest = chest;
   d.torso_length = 555;
   d.upper_arm_length = 301;
   d.lower_leg_length = 447;
@@ -60,10 +61,12 @@ std::vector<std::vector<std::string>> Rows(const std::string& text, char sep) {
   return rows;
 }
 
-class BvhExport : public ::testing::TestWithParam<bool> {};
+// 0: 10 links; 1: with ankles; 2: with ankles and the chest (a link whose parent comes before
+// it but whose children, the head and arms, come before it too).
+class BvhExport : public ::testing::TestWithParam<int> {};
 
 TEST_P(BvhExport, ReadBackReproducesEveryJointAndEndpointUnderOneMillimetre) {
-  const Motion m = TestMotion(GetParam(), 20, 5);
+  const Motion m = TestMotion(GetParam() >= 1, 20, 5, GetParam() == 2);
   const BvhClip clip = ParseBvhText(BvhText(m), "export.bvh");
   ASSERT_EQ(clip.frames.size(), m.states.size());
   EXPECT_DOUBLE_EQ(clip.fps(), 60.0);
@@ -96,7 +99,7 @@ TEST_P(BvhExport, ReadBackReproducesEveryJointAndEndpointUnderOneMillimetre) {
   EXPECT_LT(worst, 1e-3);  // printed with 6 decimals: far below the millimetre
 }
 
-INSTANTIATE_TEST_SUITE_P(Models, BvhExport, ::testing::Values(false, true));
+INSTANTIATE_TEST_SUITE_P(Models, BvhExport, ::testing::Values(0, 1, 2));
 
 TEST(BvhExport, OffsetsAreTheBodysDimensionsAtTheRestPose) {
   const Motion m = TestMotion(false, 1, 1);

@@ -1,6 +1,8 @@
 #include "mocap/skeleton.h"
 
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 namespace mocap {
 namespace {
@@ -22,6 +24,8 @@ void BodyDimensions::Read(ConfigReader* r) {
   lower_leg_length = r->Double("lower_leg_length", lower_leg_length, 50, 1000);
   foot_length = r->Double("foot_length", foot_length, 30, 500);
   ankles = r->Bool("ankles", ankles);
+  chest = r->Bool("chest", chest);
+  chest_height = r->Double("chest_height", chest_height, 20, 1400);
 }
 
 Json BodyDimensions::MeasuredToJson() const {
@@ -38,6 +42,11 @@ Json BodyDimensions::MeasuredToJson() const {
 }
 
 SkeletonBodyModel::SkeletonBodyModel(const BodyDimensions& d) : dims_(d) {
+  if (d.chest && !(d.chest_height > 0 && d.chest_height < d.torso_length)) {
+    throw std::invalid_argument("skeleton: chest_height (" + std::to_string(d.chest_height) +
+                                " mm) must lie between the pelvis and the neck (torso_length " +
+                                std::to_string(d.torso_length) + " mm)");
+  }
   struct Def {
     const char* name;
     int parent;
@@ -62,18 +71,30 @@ SkeletonBodyModel::SkeletonBodyModel(const BodyDimensions& d) : dims_(d) {
     defs.push_back({"left_foot", kLeftLowerLeg, 1, {0, 0, -d.lower_leg_length}, {1, 0, 0}});
     defs.push_back({"right_foot", kRightLowerLeg, 1, {0, 0, -d.lower_leg_length}, {1, 0, 0}});
   }
+  if (d.chest) {
+    // Appended, so that the other links keep their indices; the head and the arms move onto it
+    // with their offsets taken from the spine joint.
+    chest_link_ = static_cast<int>(defs.size());
+    defs.push_back({"chest", kTorso, 3, {0, 0, d.chest_height}, none});
+    for (int l : {kHead, kLeftUpperArm, kRightUpperArm}) {
+      defs[l].parent = chest_link_;
+      defs[l].offset.z() -= d.chest_height;
+    }
+  }
   // Joint limits (docs/method.md §1, degrees). 3-DOF blocks are (a: about z, b: about x, c: about
   // y).
   auto limits3 = [&](int link) -> std::pair<Eigen::Vector3d, Eigen::Vector3d> {
-    switch (link) {
-      case kHead:
-        return {Eigen::Vector3d::Constant(-60 * kDeg), Eigen::Vector3d::Constant(60 * kDeg)};
-      case kLeftUpperArm:
-      case kRightUpperArm:
-        return {{-M_PI, -M_PI / 2, -M_PI}, {M_PI, M_PI / 2, M_PI}};
-      default:  // hips: twist, flexion, abduction
-        return {{-45 * kDeg, -30 * kDeg, -45 * kDeg}, {45 * kDeg, 120 * kDeg, 45 * kDeg}};
+    if (link == kHead) {
+      return {Eigen::Vector3d::Constant(-60 * kDeg), Eigen::Vector3d::Constant(60 * kDeg)};
     }
+    if (link == kLeftUpperArm || link == kRightUpperArm) {
+      return {{-M_PI, -M_PI / 2, -M_PI}, {M_PI, M_PI / 2, M_PI}};
+    }
+    if (link == chest_link_) {  // twist; bend forward (b < 0) or back; bend sideways
+      return {{-40 * kDeg, -45 * kDeg, -30 * kDeg}, {40 * kDeg, 30 * kDeg, 30 * kDeg}};
+    }
+    // hips: twist, flexion, abduction
+    return {{-45 * kDeg, -30 * kDeg, -45 * kDeg}, {45 * kDeg, 120 * kDeg, 45 * kDeg}};
   };
   int offset = 0;
   std::vector<double> lo, hi;
@@ -100,6 +121,7 @@ SkeletonBodyModel::SkeletonBodyModel(const BodyDimensions& d) : dims_(d) {
     offset += def.dofs;
   }
   state_size_ = offset;
+  order_ = TopologicalOrder(links_);
   lower_ = Eigen::Map<Eigen::VectorXd>(lo.data(), lo.size());
   upper_ = Eigen::Map<Eigen::VectorXd>(hi.data(), hi.size());
 }
@@ -123,7 +145,7 @@ State SkeletonBodyModel::DefaultPose() const {
 
 std::vector<Eigen::Isometry3d> SkeletonBodyModel::ForwardKinematics(const State& x) const {
   std::vector<Eigen::Isometry3d> t(links_.size());
-  for (size_t i = 0; i < links_.size(); ++i) {
+  for (const int i : order_) {
     const LinkInfo& l = links_[i];
     const double* q = x.data() + l.dof_offset;
     Eigen::Isometry3d local = Eigen::Isometry3d::Identity();
@@ -143,9 +165,10 @@ std::vector<Eigen::Isometry3d> SkeletonBodyModel::ForwardKinematics(const State&
 }
 
 double SkeletonBodyModel::LinkLength(int link) const {
+  if (link == chest_link_) return dims_.torso_length - dims_.chest_height;
   switch (link) {
     case kTorso:
-      return dims_.torso_length;
+      return chest_link_ >= 0 ? dims_.chest_height : dims_.torso_length;
     case kHead:
       return dims_.head_length;
     case kLeftUpperArm:
@@ -166,7 +189,7 @@ double SkeletonBodyModel::LinkLength(int link) const {
 }
 
 Eigen::Vector3d SkeletonBodyModel::LinkAxis(int link) const {
-  if (link == kTorso || link == kHead) return Eigen::Vector3d::UnitZ();
+  if (link == kTorso || link == kHead || link == chest_link_) return Eigen::Vector3d::UnitZ();
   if (link == kLeftFoot || link == kRightFoot) return Eigen::Vector3d::UnitY();
   return -Eigen::Vector3d::UnitZ();
 }
@@ -177,13 +200,16 @@ int SkeletonBodyModel::EndpointLink(int e) const {
       kLeftUpperArm,  kLeftLowerArm,  kLeftLowerArm,  kRightUpperArm, kRightUpperArm,
       kRightLowerArm, kRightLowerArm, kLeftUpperLeg,  kLeftUpperLeg,  kLeftLowerLeg,
       kLeftLowerLeg,  kRightUpperLeg, kRightUpperLeg, kRightLowerLeg, kRightLowerLeg};
+  if (e == kTorsoProximal) return upper_body_link();  // the neck
   return kLinks[e];
 }
 
 Eigen::Vector3d SkeletonBodyModel::EndpointLocal(int e) const {
   const int link = EndpointLink(e);
-  if (e == kTorsoProximal) return {0, 0, dims_.torso_length};  // HumanEva: torso proximal = neck
-  if (e == kTorsoDistal) return Eigen::Vector3d::Zero();       // pelvis
+  if (e == kTorsoProximal) {  // HumanEva: torso proximal = neck
+    return {0, 0, chest_link_ >= 0 ? dims_.torso_length - dims_.chest_height : dims_.torso_length};
+  }
+  if (e == kTorsoDistal) return Eigen::Vector3d::Zero();  // pelvis
   const bool proximal = (e % 2) == 0;
   return proximal ? Eigen::Vector3d::Zero() : Eigen::Vector3d(LinkAxis(link) * LinkLength(link));
 }
@@ -193,6 +219,21 @@ Endpoints SkeletonBodyModel::ComputeEndpoints(const State& x) const {
   Endpoints e;
   for (int i = 0; i < kNumEndpoints; ++i) e.col(i) = t[EndpointLink(i)] * EndpointLocal(i);
   return e;
+}
+
+State StateForModel(const BodyModel& model, const State& x) {
+  const auto* skeleton = dynamic_cast<const SkeletonBodyModel*>(&model);
+  if (skeleton == nullptr || skeleton->chest_link() < 0 || x.size() + 3 != model.StateSize()) {
+    return x;
+  }
+  State lifted = State::Zero(model.StateSize());
+  lifted.head(x.size()) = x;  // the chest's block is the state's last
+  return lifted;
+}
+
+bool StateFitsModel(const BodyModel& model, int size) {
+  return size == model.StateSize() ||
+         StateForModel(model, State::Zero(size)).size() == model.StateSize();
 }
 
 }  // namespace mocap

@@ -20,6 +20,69 @@ TEST(SkeletonBodyModel, SizesOfBothModels) {
     EXPECT_LT(heii.links()[i].parent, static_cast<int>(i));
 }
 
+// The chest: appended as the last link with the last three coordinates, so that a state of the
+// rigid torso is the same pose with a straight spine (StateForModel); it turns the neck, head and
+// shoulders about the spine joint and leaves the pelvis and legs alone.
+TEST(SkeletonBodyModel, TheChestBendsTheUpperBodyAndAStraightSpineIsTheRigidTorso) {
+  BodyDimensions d;
+  d.ankles = true;
+  const KinematicSkeleton rigid(d);
+  d.chest = true;
+  const KinematicSkeleton chest(d);
+  ASSERT_EQ(chest.links().size(), 13u);
+  ASSERT_EQ(chest.StateSize(), 30);
+  ASSERT_EQ(chest.chest_link(), 12);
+  EXPECT_EQ(rigid.chest_link(), -1);
+  EXPECT_EQ(chest.links()[12].parent, kTorso);
+  EXPECT_EQ(chest.links()[12].dof_offset, 27);
+  for (int l : {kHead, kLeftUpperArm, kRightUpperArm}) EXPECT_EQ(chest.links()[l].parent, 12);
+  EXPECT_EQ(chest.links()[kLeftUpperLeg].parent, kTorso);
+  EXPECT_EQ(chest.EndpointLink(kTorsoProximal), 12);
+  EXPECT_EQ(TopologicalOrder(chest.links()).size(), 13u);
+  EXPECT_TRUE(StateFitsModel(chest, 27));
+  EXPECT_TRUE(StateFitsModel(chest, 30));
+  EXPECT_FALSE(StateFitsModel(chest, 25));
+  EXPECT_FALSE(StateFitsModel(rigid, 30));
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int trial = 0; trial < 20; ++trial) {
+    State x(27);
+    for (int i = 0; i < 27; ++i) x[i] = i < 3 ? 500 * u(rng) : u(rng);
+    const State lifted = StateForModel(chest, x);
+    ASSERT_EQ(lifted.size(), 30);
+    EXPECT_EQ(StateForModel(rigid, x), x);
+    const Endpoints a = rigid.ComputeEndpoints(x), b = chest.ComputeEndpoints(lifted);
+    EXPECT_LT((a - b).cwiseAbs().maxCoeff(), 1e-9) << "trial " << trial;
+    const auto ta = rigid.ForwardKinematics(x), tb = chest.ForwardKinematics(lifted);
+    for (int l = 0; l < 12; ++l) EXPECT_TRUE(ta[l].isApprox(tb[l], 1e-12)) << l;
+  }
+  // Upright, the chest bent forward by 0.3 rad (b < 0) and twisted by 0.2.
+  State x = State::Zero(30);
+  x.head<3>() << 0, 0, 1000;
+  x[28] = -0.3;
+  x[27] = 0.2;
+  State unbent = x;
+  unbent.tail<3>().setZero();
+  const Endpoints straight = chest.ComputeEndpoints(unbent);
+  const Endpoints bent = chest.ComputeEndpoints(x);
+  const double above = d.torso_length - d.chest_height;
+  const Eigen::Vector3d joint(0, 0, 1000 + d.chest_height);
+  EXPECT_TRUE((bent.col(kTorsoProximal) - joint)
+                  .isApprox(EulerZXYToMatrix(0.2, -0.3, 0) * Eigen::Vector3d(0, 0, above), 1e-9));
+  EXPECT_GT(bent(1, kTorsoProximal), 0.25 * above);  // forward is +y
+  for (int e : {kTorsoDistal, kLeftUpperLegProximal, kRightLowerLegDistal}) {
+    EXPECT_LT((bent.col(e) - straight.col(e)).norm(), 1e-9) << EndpointName(e);
+  }
+  for (int e : {kLeftUpperArmProximal, kRightUpperArmProximal, kHeadDistal}) {
+    EXPECT_NEAR((bent.col(e) - joint).norm(), (straight.col(e) - joint).norm(), 1e-9);
+    EXPECT_GT((bent.col(e) - straight.col(e)).norm(), 30) << EndpointName(e);
+  }
+  // Its block is bounded (a spine does not turn round), and it must lie inside the torso.
+  EXPECT_LT(chest.upper_limits()[27] - chest.lower_limits()[27], M_PI);
+  d.chest_height = d.torso_length + 1;
+  EXPECT_THROW(KinematicSkeleton{d}, std::invalid_argument);
+}
+
 TEST(SkeletonBodyModel, ForwardKinematicsOfKnownPoses) {
   BodyDimensions d;
   KinematicSkeleton m(d);

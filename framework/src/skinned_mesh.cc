@@ -82,7 +82,34 @@ struct Profile {
   double cap0, cap1;        // axial extent of the rounded end caps beyond the end rings, mm
 };
 
-Profile LinkProfile(int link, double length) {
+Ring InterpolateRing(const std::vector<Ring>& rings, double t);
+
+// The rigid torso's profile over [0, 1] cut at `split` (the spine joint's fraction): the part
+// below rescaled onto the torso link, or the part above onto the chest. The cut ring is the
+// profile's there; its cap is a short dome, hidden inside the other part.
+Profile CutTorsoProfile(const Profile& whole, double split, bool upper) {
+  const Ring cut = InterpolateRing(whole.rings, split);
+  Profile p;
+  if (!upper) p.rings.push_back({0, whole.rings.front().rx, whole.rings.front().ry});
+  if (upper) p.rings.push_back({0, cut.rx, cut.ry});
+  for (const Ring& r : whole.rings) {
+    if (!upper && r.t > 0 && r.t < split) p.rings.push_back({r.t / split, r.rx, r.ry});
+    if (upper && r.t > split) p.rings.push_back({(r.t - split) / (1 - split), r.rx, r.ry});
+  }
+  if (!upper) p.rings.push_back({1, cut.rx, cut.ry});
+  const double dome = 0.3 * std::min(cut.rx, cut.ry);
+  p.cap0 = upper ? dome : whole.cap0;
+  p.cap1 = upper ? whole.cap1 : dome;
+  return p;
+}
+
+Profile LinkProfile(const SkeletonBodyModel& skeleton, int link) {
+  const double length = skeleton.LinkLength(link);
+  if (skeleton.chest_link() >= 0 && (link == kTorso || link == skeleton.chest_link())) {
+    const BodyDimensions& d = skeleton.dimensions();
+    return CutTorsoProfile(LinkProfile(KinematicSkeleton(BodyDimensions()), kTorso),
+                           d.chest_height / d.torso_length, link != kTorso);
+  }
   switch (link) {
     case kTorso:
       return {{{0, 125, 95}, {0.55, 127, 90}, {0.92, 150, 95}, {1, 82, 57}}, 55, 25};
@@ -163,14 +190,14 @@ SkinnedMesh GenerateSkinnedMesh(const SkeletonBodyModel& skeleton, int segments)
   // Joint radius of each child link: where its tube meets the parent.
   std::vector<double> joint_radius(num_links, 0);
   for (int l = 0; l < num_links; ++l) {
-    const Ring r = LinkProfile(l, skeleton.LinkLength(l)).rings.front();  // a copy: temporary
+    const Ring r = LinkProfile(skeleton, l).rings.front();  // a copy: temporary
     joint_radius[l] = std::max(r.rx, r.ry);
   }
 
   Mesh& mesh = skin.mesh;
   for (int l = 0; l < num_links; ++l) {
     const double len = skeleton.LinkLength(l);
-    const Profile profile = LinkProfile(l, len);
+    const Profile profile = LinkProfile(skeleton, l);
     const Eigen::Vector3d axis = skeleton.LinkAxis(l);
     const Eigen::Vector3d u = Eigen::Vector3d::UnitX();
     const Eigen::Vector3d w = axis.cross(u).normalized();
@@ -441,11 +468,11 @@ int LinkNamed(const std::vector<std::string>& link_names, const std::string& nam
 int BoneLink(const std::string& bone, const std::vector<std::string>& link_names) {
   static const std::map<std::string, std::string> kTable = [] {
     std::map<std::string, std::string> m = {
-        {"Hips", "torso"}, {"LowerBack", "torso"}, {"Spine", "torso"}, {"Spine1", "torso"},
+        {"Hips", "torso"}, {"LowerBack", "torso"}, {"Spine", "chest"}, {"Spine1", "chest"},
         {"Neck", "head"},  {"Neck1", "head"},      {"Head", "head"}};
     for (const std::string side : {"Left", "Right"}) {
       const std::string l = side == "Left" ? "left_" : "right_";
-      m[side + "Shoulder"] = "torso";
+      m[side + "Shoulder"] = "chest";  // the collar bone
       m[side + "Arm"] = l + "upper_arm";
       m[side + "ForeArm"] = l + "lower_arm";
       m[side + "Hand"] = l + "lower_arm";
@@ -463,6 +490,7 @@ int BoneLink(const std::string& bone, const std::vector<std::string>& link_names
   for (const std::string side : {"left_", "right_"}) {
     if (link == side + "foot") return LinkNamed(link_names, side + "lower_leg");
   }
+  if (link == "chest") return LinkNamed(link_names, "torso");  // a rigid torso
   return -1;
 }
 

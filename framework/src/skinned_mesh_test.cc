@@ -292,9 +292,11 @@ TEST(SkinVertices, BlendsTheBoneTransforms) {
 }
 
 TEST(GenerateSkinnedMesh, ClosedOutwardTubesWithSmoothJointWeights) {
-  for (bool ankles : {false, true}) {
+  // Without ankles, with them, and with the chest (the torso's tube cut at the spine joint).
+  for (const auto& [ankles, chest] : {std::pair{false, false}, {true, false}, {true, true}}) {
     BodyDimensions d;
     d.ankles = ankles;
+    d.chest = chest;
     const KinematicSkeleton skeleton(d);
     const SkinnedMesh s = GenerateSkinnedMesh(skeleton);
     ASSERT_EQ(s.bones.size(), skeleton.links().size());

@@ -59,7 +59,9 @@ class BodyModel {
   BodyModel& operator=(const BodyModel&) = delete;
   virtual ~BodyModel();
 
-  // Links in topological order (every parent before its children); links()[0] is the root.
+  // links()[0] is the root. Parents usually come before their children, but not always (the
+  // skeleton's optional chest is appended last and carries the head and arms, skeleton.h):
+  // walk the tree in TopologicalOrder(links()).
   virtual const std::vector<LinkInfo>& links() const = 0;
   virtual int StateSize() const = 0;
   virtual const std::vector<DofKind>& dof_kinds() const = 0;
@@ -85,6 +87,9 @@ class BodyModel {
   // Reflects every coordinate into [lower, upper] (mirror at the bounds, docs/method.md §1).
   void ReflectIntoLimits(State* x) const;
 };
+
+// The links root first, every parent before its children (breadth first from links[0]).
+std::vector<int> TopologicalOrder(const std::vector<LinkInfo>& links);
 
 // R = Rz(a) Rx(b) Ry(c) for the Euler block (a, b, c): the state's 3-DOF rotation convention.
 Eigen::Matrix3d EulerZXYToMatrix(double a, double b, double c);

@@ -17,10 +17,11 @@ std::string EnsureDataset(const Json& manifest, const PluginRegistry& registry, 
 
 // Everything about a run's dataset that `mocap run` would refuse, checked without making it:
 // the synth request (options, its body model), a folder that holds something else, the frame
-// range, ground truth to start and evaluate from, and that the sequence's states have
-// `model_state_size` coordinates. Opens an existing sequence (header, calibration, ground truth;
-// no images). Throws ConfigError naming the JSON path, or std::runtime_error naming the file.
-void CheckDataset(const Json& manifest, const PluginRegistry& registry, int model_state_size);
+// range, ground truth to start and evaluate from, and that the sequence's states are states of
+// `model` (StateFitsModel: its size, or without its chest). Opens an existing sequence (header,
+// calibration, ground truth; no images). Throws ConfigError naming the JSON path, or
+// std::runtime_error naming the file.
+void CheckDataset(const Json& manifest, const PluginRegistry& registry, const BodyModel& model);
 
 // The frames a run tracks: [first, first + count). /dataset/first_frame and /dataset/frames of
 // the manifest, capped by `max_frames` (-1: no cap). Throws ConfigError when the sequence does

@@ -8,7 +8,9 @@ namespace mocap {
 
 struct MarginalOptions {
   // phi~_torso = phi_torso + the costs of the links attached to the torso (head, upper arms,
-  // upper legs): the paper's fix for the weakly constrained torso (§4).
+  // upper legs): the paper's fix for the weakly constrained torso (§4). With a chest (the
+  // torso split at the spine) the torso adds the chest and the links on it too, and the chest
+  // adds its own (head, upper arms).
   bool augment_torso = true;
   // With augment_torso: phi~_torso adds every link's cost, the whole limb chains (the torso moves
   // all of them, so that its samples are weighted by the full pose's fit, not only by its

@@ -30,7 +30,9 @@
 //    ForegroundOptions' shadow fields (a plugin built against 4 passes the old layout).
 // 6: the new virtual functions Likelihood::UpdatePrior and DecomposedLikelihood::CameraPrior;
 //    SearchContext's prior update (its layout).
-#define MOCAP_PLUGIN_ABI_VERSION 6
+// 7: BodyDimensions' chest fields and SkeletonBodyModel's layout (the chest, the FK order), which
+//    model plugins derive from; links() may list a parent after its child (the chest).
+#define MOCAP_PLUGIN_ABI_VERSION 7
 
 #define MOCAP_EXPORT __attribute__((visibility("default")))
 

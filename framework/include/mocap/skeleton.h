@@ -1,5 +1,6 @@
 // The articulated human skeleton shared by the body-model plugins: 10 links / 25 DOF
-// (HumanEva-I) or, with ankles, 12 links / 27 DOF (HumanEva-II), docs/method.md §1.
+// (HumanEva-I) or, with ankles, 12 links / 27 DOF (HumanEva-II), docs/method.md §1; with the
+// optional chest one link and 3 DOF more.
 //
 // Frames: world z is up (mm). The body faces +y at zero rotation, its right side is +x.
 // torso     6 DOF  (tx, ty, tz, a, b, c): origin at the pelvis, extends up +z to the neck
@@ -7,6 +8,11 @@
 // upper arm 3 DOF  at the shoulder, hangs down -z; lower arm 1 DOF elbow (flexion to +y)
 // upper leg 3 DOF  at the hip, hangs down -z (flexion b > 0 swings forward); lower leg 1 DOF knee
 // foot      1 DOF  ankle (12-link model only), points forward +y
+// chest     3 DOF  optional: a spine joint chest_height above the pelvis splits the torso; the
+//                  chest carries the neck, head and arms, so the shoulders can turn and bend
+//                  against the hips. It is the last link (its index is chest_link(), its block
+//                  the state's last three coordinates), so every other link and coordinate keeps
+//                  its place, and a state without it is the same pose with a straight spine.
 // 3-DOF blocks are Euler ZXY: R = Rz(a) Rx(b) Ry(c).
 #pragma once
 
@@ -30,13 +36,16 @@ struct BodyDimensions {
   double lower_arm_length = 260;
   double upper_leg_length = 430;
   double lower_leg_length = 420;
-  double foot_length = 180;  // ankle to toe (12-link model)
-  bool ankles = false;       // 12 links / 27 DOF when true
+  double foot_length = 180;   // ankle to toe (12-link model)
+  bool ankles = false;        // 12 links / 27 DOF when true
+  bool chest = false;         // one link / 3 DOF more: the spine joint
+  double chest_height = 210;  // spine joint above the pelvis, along the torso (with chest)
 
   // Reads the keys of this struct from `reader` (same names); ranges checked.
   void Read(ConfigReader* reader);
   // The ten lengths measured from a subject's ground truth (FitDimensions), by Read's keys:
-  // a sequence's extra.subject_dimensions. foot_length and ankles are the model's, not included.
+  // a sequence's extra.subject_dimensions. foot_length, ankles and the chest are the model's,
+  // not included.
   Json MeasuredToJson() const;
 };
 
@@ -53,6 +62,7 @@ enum SkeletonLink : int {
   kRightLowerLeg,
   kLeftFoot,
   kRightFoot
+  // The chest has no fixed index: SkeletonBodyModel::chest_link().
 };
 
 // Everything of BodyModel but the surface; plugins add the mesh.
@@ -72,6 +82,10 @@ class SkeletonBodyModel : public BodyModel {
   Endpoints ComputeEndpoints(const State& x) const override;
 
   const BodyDimensions& dimensions() const { return dims_; }
+  // The chest's link index, -1 without one.
+  int chest_link() const { return chest_link_; }
+  // The link that carries the head and the arms: the chest, or the torso without one.
+  int upper_body_link() const { return chest_link_ >= 0 ? chest_link_ : kTorso; }
   // Length of a link along its axis, and its unit axis in its own frame.
   double LinkLength(int link) const;
   Eigen::Vector3d LinkAxis(int link) const;
@@ -89,7 +103,17 @@ class SkeletonBodyModel : public BodyModel {
   std::vector<DofKind> kinds_;
   Eigen::VectorXd lower_, upper_;
   int state_size_ = 0;
+  int chest_link_ = -1;
+  std::vector<int> order_;  // TopologicalOrder(links_)
 };
+
+// A state of `model`'s skeleton without its chest (a straight spine; e.g. a sequence's true
+// states, fitted with the rigid torso) as a state of `model`: the chest's block appended as
+// zeros, the same pose. A state of the model's own size, or of a model without a chest, is
+// returned as it is (callers compare sizes).
+State StateForModel(const BodyModel& model, const State& x);
+// Whether a state of `size` coordinates is one of `model` (as it is, or by StateForModel).
+bool StateFitsModel(const BodyModel& model, int size);
 
 // The skeleton alone, without a surface: for kinematics (inverse kinematics of ground truth,
 // link names and joint positions before a surface exists). RestMesh is empty.

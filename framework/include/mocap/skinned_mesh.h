@@ -53,8 +53,10 @@ SkinnedMesh Decimate(const SkinnedMesh& mesh, int target_triangles);
 // The tracking link of a mesh bone, the one rule for the skinned_mesh plugin and the mocap
 // synthesizer (README "Body models"). The built-in table covers the CMU names that the MakeHuman
 // "CMU compliant" rig uses (and CMU BVH files):
-//   Hips, LowerBack, Spine, Spine1           -> torso (the tracker's torso is one rigid link)
-//   LeftShoulder / RightShoulder (collars)   -> torso
+//   Hips, LowerBack                          -> torso
+//   Spine, Spine1                            -> chest (the skeleton's optional spine joint sits
+//                                               at Spine's head), or torso without a chest
+//   LeftShoulder / RightShoulder (collars)   -> chest, or torso
 //   Neck, Neck1, Head                        -> head
 //   LeftArm                                  -> left_upper_arm
 //   LeftForeArm, LeftHand                    -> left_lower_arm (no wrist DOF: the hand rides on

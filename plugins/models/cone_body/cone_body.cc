@@ -1,5 +1,6 @@
 // Body model plugin "cone_body": the HumanEva-I style body of truncated (elliptic) cones,
-// 10 links / 25 DOF, or 12 links / 27 DOF with `ankles` (docs/method.md §1).
+// 10 links / 25 DOF, or 12 links / 27 DOF with `ankles`, and one link / 3 DOF more with `chest`
+// (docs/method.md §1).
 #include <cmath>
 
 #include "mocap/plugin.h"
@@ -67,14 +68,47 @@ class ConeBodyModel final : public SkeletonBodyModel {
     return o;
   }
 
+  // The rigid torso's rings over its whole length.
+  std::vector<Ring> TorsoRings() const {
+    const ConeOptions& o = options_;
+    return {{0, o.torso_radius_bottom, o.torso_depth},
+            {0.55, o.torso_radius_bottom * 1.02, o.torso_depth * 0.95},
+            {0.92, o.torso_radius_top, o.torso_depth},
+            {1, o.torso_radius_top * 0.55, o.torso_depth * 0.6}};
+  }
+
+  // With a chest, the torso's rings are cut at the spine joint: those below go to the torso
+  // link, those above to the chest, each rescaled to its link and closed by the cut's ring.
+  std::vector<Ring> CutTorsoRings(bool upper) const {
+    const std::vector<Ring> whole = TorsoRings();
+    const double split = dimensions().chest_height / dimensions().torso_length;
+    Ring cut = whole.back();
+    for (size_t k = 1; k < whole.size(); ++k) {
+      if (split <= whole[k].t) {
+        const double f = (split - whole[k - 1].t) / (whole[k].t - whole[k - 1].t);
+        cut = {split, whole[k - 1].rx + f * (whole[k].rx - whole[k - 1].rx),
+               whole[k - 1].ry + f * (whole[k].ry - whole[k - 1].ry)};
+        break;
+      }
+    }
+    std::vector<Ring> rings;
+    if (upper) rings.push_back({0, cut.rx, cut.ry});
+    for (const Ring& r : whole) {
+      if (!upper && r.t < split) rings.push_back({r.t / split, r.rx, r.ry});
+      if (upper && r.t > split) rings.push_back({(r.t - split) / (1 - split), r.rx, r.ry});
+    }
+    if (!upper) rings.push_back({1, cut.rx, cut.ry});
+    return rings;
+  }
+
   std::vector<Ring> Rings(int link) const {
     const ConeOptions& o = options_;
+    if (chest_link() >= 0 && (link == kTorso || link == chest_link())) {
+      return CutTorsoRings(link != kTorso);
+    }
     switch (link) {
       case kTorso:
-        return {{0, o.torso_radius_bottom, o.torso_depth},
-                {0.55, o.torso_radius_bottom * 1.02, o.torso_depth * 0.95},
-                {0.92, o.torso_radius_top, o.torso_depth},
-                {1, o.torso_radius_top * 0.55, o.torso_depth * 0.6}};
+        return TorsoRings();
       case kHead:
         return {{0, 0.5 * o.head_radius, 0.5 * o.head_radius},
                 {0.3, 0.85 * o.head_radius, 0.95 * o.head_radius},
@@ -164,6 +198,7 @@ MOCAP_DEFINE_PLUGIN(
     "model", BodyModel, mocap::ConeBodyModel, "cone_body",
     "HumanEva-I style body of truncated cones: 10 links / 25 DOF, or 12 / 27 with ankles",
     "ankles (false): add 1-DOF feet (12 links / 27 DOF)\n"
+    "chest (false): add a 3-DOF spine joint chest_height (210 mm) above the pelvis\n"
     "segments (12): vertices around each cone\n"
     "torso_length, head_length, upper_arm_length, ... (mm): segment lengths\n"
     "torso_radius_bottom, head_radius, upper_leg_radius, ... (mm): cone radii")

@@ -1,7 +1,7 @@
 // Body model plugin "skinned_mesh": the tracking skeleton of skeleton.h (12 links / 27 DOF, or
-// 10 / 25 without ankles) whose surface is a skinned mesh, either loaded (e.g. the MakeHuman
-// body of shared/data/makehuman-male) or generated (GenerateSkinnedMesh, the default, so that
-// nothing outside the project is needed).
+// 10 / 25 without ankles, one link / 3 DOF more with the chest) whose surface is a skinned mesh,
+// either loaded (e.g. the MakeHuman body of shared/data/makehuman-male) or generated
+// (GenerateSkinnedMesh, the default, so that nothing outside the project is needed).
 //
 // The mesh's own skeleton has many more bones than the tracker has links. Each bone is mapped
 // onto one link and moves rigidly with it; linear blend skinning then deforms the surface
@@ -86,6 +86,8 @@ std::vector<int> TopBones(const SkinnedMesh& skin, const std::vector<int>& bone_
 //                of the hip joints: the torso link then starts where the mesh's root bone
 //                does, and hip_drop (here ~24 mm) carries the difference.
 //   neck       = head of the head's top bone (Neck).
+//   spine      = head of the chest's top bone (Spine), with a chest: chest_height is its height
+//                along the torso frame's z.
 //   shoulder, elbow, hip, knee = heads of the top bones of upper arm, lower arm, upper leg,
 //                lower leg; ankle = head of the foot's top bone (LeftFoot), or without ankles
 //                the tail of the lower leg's top bone (LeftLeg's tail = LeftFoot's head).
@@ -161,6 +163,12 @@ void FitMeshJoints(const SkinnedMesh& skin, const std::vector<int>& bone_link,
   d->lower_arm_length = mean_length(j->elbow, j->wrist);
   d->upper_leg_length = mean_length(j->hip, j->knee);
   d->lower_leg_length = mean_length(j->knee, j->ankle);
+  // The spine joint: the head of the chest's top bone (Spine), along the torso's axis.
+  const int chest =
+      static_cast<int>(std::find_if(links.begin(), links.end(),
+                                    [](const LinkInfo& l) { return l.name == "chest"; }) -
+                       links.begin());
+  if (chest < num_links) d->chest_height = (rt * (head(chest) - j->pelvis)).z();
   if (ankles) {
     double foot = 0;
     for (int s = 0; s < 2; ++s) {
@@ -178,7 +186,7 @@ void FitMeshJoints(const SkinnedMesh& skin, const std::vector<int>& bone_link,
 std::vector<double> DimensionValues(const BodyDimensions& d) {
   return {d.torso_length,     d.head_length,      d.shoulder_half_width, d.shoulder_height,
           d.hip_half_width,   d.hip_drop,         d.upper_arm_length,    d.lower_arm_length,
-          d.upper_leg_length, d.lower_leg_length, d.foot_length};
+          d.upper_leg_length, d.lower_leg_length, d.foot_length,         d.chest_height};
 }
 
 bool SameDimensions(const BodyDimensions& a, const BodyDimensions& b) {
@@ -331,6 +339,7 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
     Prepared p;
     const bool ankles = r.Bool("ankles", true);
     p.dims.ankles = ankles;
+    p.dims.chest = r.Bool("chest", false);
     const std::string mesh = r.String("mesh", "");
     const double unit_mm = r.Double("unit_mm", 1000.0, 1e-6, 1e9);
     p.target_triangles = r.Int("target_triangles", 0, 0, 100000000);
@@ -602,6 +611,8 @@ MOCAP_DEFINE_PLUGIN("model", BodyModel, mocap::SkinnedMeshModel, "skinned_mesh",
                     "skeleton of 12 links / 27 DOF (10 / 25 without ankles) with a linear-blend "
                     "skinned surface (a MakeHuman-style mesh, or a generated one)",
                     "ankles (true): 1-DOF feet (12 links / 27 DOF); false: 10 links / 25 DOF\n"
+                    "chest (false): a 3-DOF spine joint (one link more, the state's last 3 "
+                    "coordinates) at the mesh's Spine bone, carrying the head and the arms\n"
                     "mesh (\"\"): skinned mesh file (.obj with skeleton.txt + weights.txt beside "
                     "it, or .dae/.fbx/... via assimp), relative to the current directory; \"\" = "
                     "generate tubes around the skeleton\n"

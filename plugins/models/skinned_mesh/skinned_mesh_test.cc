@@ -34,7 +34,7 @@ using skinned_mesh_test::WalkPose;
 
 // The expected link of every MakeHuman bone, written out in full (independently of the
 // plugin's table-plus-inheritance rule).
-std::string ExpectedLink(const std::string& bone, bool ankles) {
+std::string ExpectedLink(const std::string& bone, bool ankles, bool chest = false) {
   static const std::map<std::string, std::string> kLinks = [] {
     std::map<std::string, std::string> m;
     for (const char* b : {"Hips", "LowerBack", "Spine", "Spine1", "LeftShoulder", "RightShoulder",
@@ -61,6 +61,9 @@ std::string ExpectedLink(const std::string& bone, bool ankles) {
     return m;
   }();
   std::string link = kLinks.at(bone);
+  for (const char* b : {"Spine", "Spine1", "LeftShoulder", "RightShoulder"}) {
+    if (chest && bone == b) link = "chest";
+  }
   if (!ankles && link == "left_foot") link = "left_lower_leg";
   if (!ankles && link == "right_foot") link = "right_lower_leg";
   return link;
@@ -202,6 +205,56 @@ TEST(SkinnedMeshPlugin, PosedAtTheRestStateReproducesTheLoadedMesh) {
   }
 }
 
+// With the chest the spine joint sits at the mesh's Spine bone, and the rest state, its chest
+// straight, still reproduces the loaded mesh; bending the chest moves the arms and the head but
+// leaves the legs where they were.
+TEST(SkinnedMeshPlugin, TheChestSitsAtTheSpineBoneAndCarriesTheArmsAndHead) {
+  REQUIRE_MAKEHUMAN(path);
+  const SkinnedMesh loaded = LoadSkinnedMesh(path);
+  const auto m = Create({{"mesh", path}, {"default_pose", "mesh"}, {"chest", true}});
+  const auto* sk = dynamic_cast<const SkeletonBodyModel*>(m.get());
+  ASSERT_NE(sk, nullptr);
+  ASSERT_EQ(sk->chest_link(), 12);
+  ASSERT_EQ(m->StateSize(), 30);
+  const State x_rest = m->DefaultPose();
+  EXPECT_EQ(x_rest.tail<3>(), Eigen::Vector3d::Zero());  // a straight spine at rest
+  Mesh posed;
+  m->PoseMesh(x_rest, &posed);
+  float min_z = 1e9f;
+  for (const auto& v : loaded.mesh.vertices) min_z = std::min(min_z, v.z());
+  const Eigen::Vector3d root = loaded.bones[loaded.BoneIndex("Hips")].head;
+  const Eigen::Vector3f shift(-root.x(), -root.y(), -min_z);
+  double worst = 0;
+  for (size_t v = 0; v < posed.vertices.size(); ++v) {
+    worst = std::max(
+        worst, static_cast<double>((posed.vertices[v] - loaded.mesh.vertices[v] - shift).norm()));
+  }
+  EXPECT_LT(worst, 1e-3);
+  // The spine joint is the Spine bone's head (to the few mm that it lies off the pelvis-neck
+  // line of the rigid torso's axis).
+  const auto frames = m->ForwardKinematics(x_rest);
+  const Eigen::Vector3d spine = loaded.bones[loaded.BoneIndex("Spine")].head + shift.cast<double>();
+  EXPECT_LT((frames[sk->chest_link()].translation() - spine).norm(), 15.0);
+  EXPECT_GT(sk->dimensions().chest_height, 150);
+  EXPECT_LT(sk->dimensions().chest_height, sk->dimensions().torso_length - 200);
+  // Bend the chest forward by 0.4 rad: arm and head vertices move, the legs' stay.
+  State bent = x_rest;
+  bent[28] = -0.4;
+  Mesh moved;
+  m->PoseMesh(bent, &moved);
+  double legs = 0, arms = 0;
+  for (size_t v = 0; v < moved.vertices.size(); ++v) {
+    const std::string& link = m->links()[m->RestMesh().vertex_link[v]].name;
+    const double d = (moved.vertices[v] - posed.vertices[v]).norm();
+    if (link.find("leg") != std::string::npos || link.find("foot") != std::string::npos) {
+      legs = std::max(legs, d);
+    }
+    if (link == "head" || link.find("arm") != std::string::npos) arms = std::max(arms, d);
+  }
+  EXPECT_LT(legs, 1e-3);
+  EXPECT_GT(arms, 100.0);
+}
+
 TEST(SkinnedMeshPlugin, FittedSkeletonMatchesTheMeshJoints) {
   REQUIRE_MAKEHUMAN(path);
   const SkinnedMesh loaded = LoadSkinnedMesh(path);
@@ -326,14 +379,14 @@ TEST(SkinnedMeshPlugin, GeneratedMeshLabelsAreTheLinkOfTheDominantBone) {
 TEST(SkinnedMeshPlugin, LabelsAreTheLinkOfTheDominantBone) {
   REQUIRE_MAKEHUMAN(path);
   const SkinnedMesh loaded = LoadSkinnedMesh(path);
-  for (bool ankles : {true, false}) {
-    const auto m = Create({{"mesh", path}, {"ankles", ankles}});
+  for (const auto& [ankles, chest] : {std::pair{true, false}, {false, false}, {true, true}}) {
+    const auto m = Create({{"mesh", path}, {"ankles", ankles}, {"chest", chest}});
     const Mesh& rest = m->RestMesh();
     ASSERT_EQ(rest.vertex_link.size(), loaded.mesh.vertices.size());
     std::set<int> seen;
     for (size_t v = 0; v < rest.vertex_link.size(); ++v) {
       const std::string& bone = loaded.bones[loaded.mesh.vertex_link[v]].name;
-      ASSERT_EQ(m->links()[rest.vertex_link[v]].name, ExpectedLink(bone, ankles))
+      ASSERT_EQ(m->links()[rest.vertex_link[v]].name, ExpectedLink(bone, ankles, chest))
           << "vertex " << v << " dominated by " << bone;
       seen.insert(rest.vertex_link[v]);
     }

@@ -64,8 +64,9 @@ class PartitionedSampling final : public SearchStage {
     std::vector<State> x(o_.particles, start);
     std::normal_distribution<double> g(0.0, 1.0);
     CostBatch costs;
+    const std::vector<int> order = TopologicalOrder(links);
     for (int m = 0; m < o_.layers; ++m) {
-      for (size_t l = 0; l < links.size(); ++l) {
+      for (const int l : order) {
         const int off = links[l].dof_offset, n = links[l].dof_count;
         // Diffuse only this partition: the initial spread in the first sweep, then adaptive.
         if (m == 0) {
