@@ -206,9 +206,8 @@ int SkeletonBodyModel::EndpointLink(int e) const {
 
 Eigen::Vector3d SkeletonBodyModel::EndpointLocal(int e) const {
   const int link = EndpointLink(e);
-  if (e == kTorsoProximal) {  // HumanEva: torso proximal = neck
-    return {0, 0, chest_link_ >= 0 ? dims_.torso_length - dims_.chest_height : dims_.torso_length};
-  }
+  // HumanEva: torso proximal = neck, the end of the torso or of the chest.
+  if (e == kTorsoProximal) return {0, 0, LinkLength(link)};
   if (e == kTorsoDistal) return Eigen::Vector3d::Zero();  // pelvis
   const bool proximal = (e % 2) == 0;
   return proximal ? Eigen::Vector3d::Zero() : Eigen::Vector3d(LinkAxis(link) * LinkLength(link));
@@ -219,6 +218,30 @@ Endpoints SkeletonBodyModel::ComputeEndpoints(const State& x) const {
   Endpoints e;
   for (int i = 0; i < kNumEndpoints; ++i) e.col(i) = t[EndpointLink(i)] * EndpointLocal(i);
   return e;
+}
+
+TubeRing InterpolateTubeRing(const std::vector<TubeRing>& rings, double t) {
+  if (t <= rings.front().t) return rings.front();
+  for (size_t k = 1; k < rings.size(); ++k) {
+    if (t <= rings[k].t) {
+      const double s = (t - rings[k - 1].t) / (rings[k].t - rings[k - 1].t);
+      return {t, rings[k - 1].rx + s * (rings[k].rx - rings[k - 1].rx),
+              rings[k - 1].ry + s * (rings[k].ry - rings[k - 1].ry)};
+    }
+  }
+  return rings.back();
+}
+
+std::vector<TubeRing> CutTubeRings(const std::vector<TubeRing>& rings, double split, bool upper) {
+  const TubeRing cut = InterpolateTubeRing(rings, split);
+  std::vector<TubeRing> out;
+  if (upper) out.push_back({0, cut.rx, cut.ry});
+  for (const TubeRing& r : rings) {
+    if (!upper && r.t < split) out.push_back({r.t / split, r.rx, r.ry});
+    if (upper && r.t > split) out.push_back({(r.t - split) / (1 - split), r.rx, r.ry});
+  }
+  if (!upper) out.push_back({1, cut.rx, cut.ry});
+  return out;
 }
 
 State StateForModel(const BodyModel& model, const State& x) {

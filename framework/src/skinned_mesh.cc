@@ -72,34 +72,20 @@ using skin_internal::SignedVolume;
 // ---------------------------------------------------------------------------------------------
 // The generated body.
 
-// Cross-section at a fraction t of the link's length: half-widths along the link's lateral
-// axis (x) and its frontal one (the remaining axis), mm. The values follow cone_body's radii.
-struct Ring {
-  double t, rx, ry;
-};
+// Cross-sections (skeleton.h's TubeRing; the values follow cone_body's radii) and end caps.
+using Ring = TubeRing;
 struct Profile {
   std::vector<Ring> rings;  // increasing t
   double cap0, cap1;        // axial extent of the rounded end caps beyond the end rings, mm
 };
 
-Ring InterpolateRing(const std::vector<Ring>& rings, double t);
-
-// The rigid torso's profile over [0, 1] cut at `split` (the spine joint's fraction): the part
-// below rescaled onto the torso link, or the part above onto the chest. The cut ring is the
-// profile's there; its cap is a short dome, hidden inside the other part.
+// The rigid torso's profile cut at `split` (the spine joint's fraction of the torso): the part
+// below for the torso link, or the part above for the chest. The cut's cap is a short dome,
+// hidden inside the other part.
 Profile CutTorsoProfile(const Profile& whole, double split, bool upper) {
-  const Ring cut = InterpolateRing(whole.rings, split);
-  Profile p;
-  if (!upper) p.rings.push_back({0, whole.rings.front().rx, whole.rings.front().ry});
-  if (upper) p.rings.push_back({0, cut.rx, cut.ry});
-  for (const Ring& r : whole.rings) {
-    if (!upper && r.t > 0 && r.t < split) p.rings.push_back({r.t / split, r.rx, r.ry});
-    if (upper && r.t > split) p.rings.push_back({(r.t - split) / (1 - split), r.rx, r.ry});
-  }
-  if (!upper) p.rings.push_back({1, cut.rx, cut.ry});
-  const double dome = 0.3 * std::min(cut.rx, cut.ry);
-  p.cap0 = upper ? dome : whole.cap0;
-  p.cap1 = upper ? whole.cap1 : dome;
+  Profile p{CutTubeRings(whole.rings, split, upper), whole.cap0, whole.cap1};
+  const Ring& cut = upper ? p.rings.front() : p.rings.back();
+  (upper ? p.cap0 : p.cap1) = 0.3 * std::min(cut.rx, cut.ry);
   return p;
 }
 
@@ -130,18 +116,6 @@ Profile LinkProfile(const SkeletonBodyModel& skeleton, int link) {
     default:  // feet: flatter than wide; the toe cap ends at the foot's length
       return {{{0, 40, 32}, {0.9, 32, 20}}, 25, 0.1 * length};
   }
-}
-
-Ring InterpolateRing(const std::vector<Ring>& rings, double t) {
-  if (t <= rings.front().t) return rings.front();
-  for (size_t k = 1; k < rings.size(); ++k) {
-    if (t <= rings[k].t) {
-      const double s = (t - rings[k - 1].t) / (rings[k].t - rings[k - 1].t);
-      return {t, rings[k - 1].rx + s * (rings[k].rx - rings[k - 1].rx),
-              rings[k - 1].ry + s * (rings[k].ry - rings[k - 1].ry)};
-    }
-  }
-  return rings.back();
 }
 
 double SmoothStep(double x) {
@@ -217,7 +191,7 @@ SkinnedMesh GenerateSkinnedMesh(const SkeletonBodyModel& skeleton, int segments)
     const int spans = std::max(1, static_cast<int>(std::ceil((s1 - s0) / kRingSpacingMm)));
     for (int j = 0; j <= spans; ++j) {
       const double t = first.t + (last.t - first.t) * j / spans;
-      const Ring r = InterpolateRing(profile.rings, t);
+      const Ring r = InterpolateTubeRing(profile.rings, t);
       sections.push_back({t * len, r.rx, r.ry});
     }
     for (int k = kCapRings - 1; k >= 0; --k) {

@@ -107,6 +107,18 @@ class SkeletonBodyModel : public BodyModel {
   std::vector<int> order_;  // TopologicalOrder(links_)
 };
 
+// Cross-section of a body tube at a fraction t of its link's length: half-widths along the
+// link's lateral (x) and frontal axes, mm. Both model plugins sweep their surfaces through these.
+struct TubeRing {
+  double t, rx, ry;
+};
+// The ring at t, linearly between its neighbours of `rings` (increasing t; clamped at the ends).
+TubeRing InterpolateTubeRing(const std::vector<TubeRing>& rings, double t);
+// The rings of a tube over [0, 1] cut at `split` (with a chest, the rigid torso's rings cut at the
+// spine joint): those below rescaled onto [0, 1] for the lower part, or those above for the upper
+// one, each closed by the ring interpolated at the cut.
+std::vector<TubeRing> CutTubeRings(const std::vector<TubeRing>& rings, double split, bool upper);
+
 // A state of `model`'s skeleton without its chest (a straight spine; e.g. a sequence's true
 // states, fitted with the rigid torso) as a state of `model`: the chest's block appended as
 // zeros, the same pose. A state of the model's own size, or of a model without a chest, is

@@ -9,11 +9,8 @@
 namespace mocap {
 namespace {
 
-// Cross-section of a tube at a fraction t of the link's length: half-widths along the link's
-// lateral (x) and frontal (y, or z for the foot) axes, mm.
-struct Ring {
-  double t, rx, ry;
-};
+// Cross-section of a tube (skeleton.h; the frontal axis is z for the foot).
+using Ring = TubeRing;
 
 struct ConeOptions {
   BodyDimensions dims;
@@ -77,34 +74,12 @@ class ConeBodyModel final : public SkeletonBodyModel {
             {1, o.torso_radius_top * 0.55, o.torso_depth * 0.6}};
   }
 
-  // With a chest, the torso's rings are cut at the spine joint: those below go to the torso
-  // link, those above to the chest, each rescaled to its link and closed by the cut's ring.
-  std::vector<Ring> CutTorsoRings(bool upper) const {
-    const std::vector<Ring> whole = TorsoRings();
-    const double split = dimensions().chest_height / dimensions().torso_length;
-    Ring cut = whole.back();
-    for (size_t k = 1; k < whole.size(); ++k) {
-      if (split <= whole[k].t) {
-        const double f = (split - whole[k - 1].t) / (whole[k].t - whole[k - 1].t);
-        cut = {split, whole[k - 1].rx + f * (whole[k].rx - whole[k - 1].rx),
-               whole[k - 1].ry + f * (whole[k].ry - whole[k - 1].ry)};
-        break;
-      }
-    }
-    std::vector<Ring> rings;
-    if (upper) rings.push_back({0, cut.rx, cut.ry});
-    for (const Ring& r : whole) {
-      if (!upper && r.t < split) rings.push_back({r.t / split, r.rx, r.ry});
-      if (upper && r.t > split) rings.push_back({(r.t - split) / (1 - split), r.rx, r.ry});
-    }
-    if (!upper) rings.push_back({1, cut.rx, cut.ry});
-    return rings;
-  }
-
   std::vector<Ring> Rings(int link) const {
     const ConeOptions& o = options_;
     if (chest_link() >= 0 && (link == kTorso || link == chest_link())) {
-      return CutTorsoRings(link != kTorso);
+      // Cut at the spine joint: the rings below for the torso, those above for the chest.
+      return CutTubeRings(TorsoRings(), dimensions().chest_height / dimensions().torso_length,
+                          link != kTorso);
     }
     switch (link) {
       case kTorso:
