@@ -404,13 +404,7 @@ class SkinnedMeshModel final : public SkeletonBodyModel {
       p.top_bone = TopBones(p.skin, p.bone_link, static_cast<int>(links.size()));
     }
     p.fitted = p.dims;
-    const bool chest_height_given = r.Has("chest_height");
     p.dims.Read(&r);  // explicit dimensions override the defaults or the fit
-    // A subject's torso (e.g. a sequence's subject_dimensions) keeps the spine joint at the
-    // mesh's fraction of it unless chest_height is given too.
-    if (!chest_height_given) {
-      p.dims.chest_height = p.fitted.chest_height * p.dims.torso_length / p.fitted.torso_length;
-    }
     r.Finish();
     return p;
   }

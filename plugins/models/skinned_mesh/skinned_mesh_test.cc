@@ -237,14 +237,6 @@ TEST(SkinnedMeshPlugin, TheChestSitsAtTheSpineBoneAndCarriesTheArmsAndHead) {
   EXPECT_LT((frames[sk->chest_link()].translation() - spine).norm(), 15.0);
   EXPECT_GT(sk->dimensions().chest_height, 150);
   EXPECT_LT(sk->dimensions().chest_height, sk->dimensions().torso_length - 200);
-  // Another subject's torso keeps the joint at the same fraction of it, unless it is given.
-  const double torso = sk->dimensions().torso_length, height = sk->dimensions().chest_height;
-  const auto longer = Create({{"mesh", path}, {"chest", true}, {"torso_length", 1.1 * torso}});
-  EXPECT_NEAR(dynamic_cast<const SkeletonBodyModel&>(*longer).dimensions().chest_height,
-              1.1 * height, 1e-9);
-  const auto given = Create(
-      {{"mesh", path}, {"chest", true}, {"torso_length", 1.1 * torso}, {"chest_height", 222}});
-  EXPECT_EQ(dynamic_cast<const SkeletonBodyModel&>(*given).dimensions().chest_height, 222);
   // Bend the chest forward by 0.4 rad: arm and head vertices move, the legs' stay.
   State bent = x_rest;
   bent[28] = -0.4;
