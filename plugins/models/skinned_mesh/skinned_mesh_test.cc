@@ -172,6 +172,25 @@ TEST(SkinnedMeshPlugin, RejectsBadOptions) {
             std::string::npos);
 }
 
+// The plugin only places a loaded mesh on the floor (z = 0) with its root bone above the origin.
+Eigen::Vector3f PlacementShift(const SkinnedMesh& loaded) {
+  float min_z = 1e9f;
+  for (const auto& v : loaded.mesh.vertices) min_z = std::min(min_z, v.z());
+  const Eigen::Vector3d root = loaded.bones[loaded.BoneIndex("Hips")].head;
+  return {static_cast<float>(-root.x()), static_cast<float>(-root.y()), -min_z};
+}
+
+// The largest distance of a posed vertex from the loaded mesh's, placed (mm).
+double MissOfTheLoadedMesh(const SkinnedMesh& loaded, const Mesh& posed) {
+  const Eigen::Vector3f shift = PlacementShift(loaded);
+  double worst = 0;
+  for (size_t v = 0; v < posed.vertices.size(); ++v) {
+    worst = std::max(
+        worst, static_cast<double>((posed.vertices[v] - loaded.mesh.vertices[v] - shift).norm()));
+  }
+  return worst;
+}
+
 TEST(SkinnedMeshPlugin, PosedAtTheRestStateReproducesTheLoadedMesh) {
   REQUIRE_MAKEHUMAN(path);
   const SkinnedMesh loaded = LoadSkinnedMesh(path);
@@ -181,17 +200,7 @@ TEST(SkinnedMeshPlugin, PosedAtTheRestStateReproducesTheLoadedMesh) {
   m->PoseMesh(x_rest, &posed);
   ASSERT_EQ(posed.vertices.size(), loaded.mesh.vertices.size());
   ASSERT_EQ(posed.triangles, loaded.mesh.triangles);
-  // The plugin only places the mesh on the floor (z = 0) with its root bone above the origin.
-  float min_z = 1e9f;
-  for (const auto& v : loaded.mesh.vertices) min_z = std::min(min_z, v.z());
-  const Eigen::Vector3d root = loaded.bones[loaded.BoneIndex("Hips")].head;
-  const Eigen::Vector3f shift(-root.x(), -root.y(), -min_z);
-  double worst = 0;
-  for (size_t v = 0; v < posed.vertices.size(); ++v) {
-    worst = std::max(
-        worst, static_cast<double>((posed.vertices[v] - loaded.mesh.vertices[v] - shift).norm()));
-  }
-  EXPECT_LT(worst, 1e-3);
+  EXPECT_LT(MissOfTheLoadedMesh(loaded, posed), 1e-3);
   // The rest state is a valid state of the tracker.
   State reflected = x_rest;
   m->ReflectIntoLimits(&reflected);
@@ -220,16 +229,8 @@ TEST(SkinnedMeshPlugin, TheChestSitsAtTheSpineBoneAndCarriesTheArmsAndHead) {
   EXPECT_EQ(x_rest.tail<3>(), Eigen::Vector3d::Zero());  // a straight spine at rest
   Mesh posed;
   m->PoseMesh(x_rest, &posed);
-  float min_z = 1e9f;
-  for (const auto& v : loaded.mesh.vertices) min_z = std::min(min_z, v.z());
-  const Eigen::Vector3d root = loaded.bones[loaded.BoneIndex("Hips")].head;
-  const Eigen::Vector3f shift(-root.x(), -root.y(), -min_z);
-  double worst = 0;
-  for (size_t v = 0; v < posed.vertices.size(); ++v) {
-    worst = std::max(
-        worst, static_cast<double>((posed.vertices[v] - loaded.mesh.vertices[v] - shift).norm()));
-  }
-  EXPECT_LT(worst, 1e-3);
+  EXPECT_LT(MissOfTheLoadedMesh(loaded, posed), 1e-3);
+  const Eigen::Vector3f shift = PlacementShift(loaded);
   // The spine joint is the Spine bone's head (to the few mm that it lies off the pelvis-neck
   // line of the rigid torso's axis).
   const auto frames = m->ForwardKinematics(x_rest);
