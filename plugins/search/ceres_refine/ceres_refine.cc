@@ -38,6 +38,12 @@ struct RefineOptions {
   // 1 / (1 + (m_d / (fade * unit_d))^2), m_d its recent motion per frame
   // (SearchContext::recent_motion), unit_d 100 mm or 1 rad. 0: the same weight everywhere.
   double temporal_fade = 0;
+  // contours only: further starts, {link: [offset, ...]}: the estimate with that link's block
+  // moved by each offset (rad, or mm for translations). Each is refined like the estimate, and
+  // the likelihood keeps the cheapest of start and results. For a body that the search turned
+  // the wrong way (a chest twisted against the hips the other way round).
+  Json restarts = Json::object();
+  std::string restarts_pointer;
 };
 
 RefineOptions ReadOptions(const ConfigNode& node) {
@@ -60,6 +66,12 @@ RefineOptions ReadOptions(const ConfigNode& node) {
                       "applies to the temporal term only (set temporal_weight > 0)");
   }
   c.contour.spacing_px = r.Double("model_spacing_px", c.contour.spacing_px, 0.25, 50);
+  const ConfigNode restarts = r.Child("restarts");
+  o.restarts_pointer = restarts.pointer();
+  if (!restarts.json().is_null()) {
+    if (!restarts.json().is_object()) restarts.Fail("must be an object {link: [offset, ...]}");
+    o.restarts = restarts.json();
+  }
   r.Finish();
   return o;
 }
@@ -125,6 +137,28 @@ class CeresRefine final : public SearchStage {
           "ocm); set method: psi");
     }
     contours_ = o_.method == "contours" || (o_.method == "auto" && caps.distance_transforms);
+    // The restarts' offsets, as state offsets: checked against the model's links here.
+    restart_offsets_.clear();
+    for (auto it = o_.restarts.begin(); it != o_.restarts.end(); ++it) {
+      const std::string where = o_.restarts_pointer + "/" + it.key();
+      const int link = model.LinkIndex(it.key());
+      if (link < 0) throw ConfigError(where, "the model has no link " + it.key());
+      if (!contours_) throw ConfigError(where, "restarts need the contour method");
+      const LinkInfo& info = model.links()[link];
+      if (!it.value().is_array()) throw ConfigError(where, "must be a list of offsets");
+      for (size_t k = 0; k < it.value().size(); ++k) {
+        const Json& v = it.value()[k];
+        if (!v.is_array() || static_cast<int>(v.size()) != info.dof_count ||
+            !std::all_of(v.begin(), v.end(), [](const Json& e) { return e.is_number(); })) {
+          throw ConfigError(
+              where + "/" + std::to_string(k),
+              "must be " + std::to_string(info.dof_count) + " numbers (the link's block)");
+        }
+        State offset = State::Zero(model.StateSize());
+        for (int i = 0; i < info.dof_count; ++i) offset[info.dof_offset + i] = v[i].get<double>();
+        restart_offsets_.push_back(offset);
+      }
+    }
   }
 
   // The budget, an upper bound: three gradient batches (2D+1 poses each) per iteration (the
@@ -132,7 +166,10 @@ class CeresRefine final : public SearchStage {
   // start and result. PsiFunction refuses evaluations beyond it, which ends the solve.
   // With "contours", only the final comparison: its own work is counted as residual
   // evaluations (SearchContext::CountResidualEvaluations).
-  std::int64_t SamplesPerFrame() const override { return contours_ ? 2 : Budget() + 2; }
+  std::int64_t SamplesPerFrame() const override {
+    const auto restarts = static_cast<std::int64_t>(restart_offsets_.size());
+    return contours_ ? 2 + restarts : Budget() + 2;
+  }
   std::int64_t Budget() const {
     return static_cast<std::int64_t>(o_.iterations) * 3 * (2 * dofs_ + 1);
   }
@@ -164,12 +201,29 @@ class CeresRefine final : public SearchStage {
       if (ctx.prediction().size() == start.size()) {
         fit.SetTemporalCentre(ctx.prediction(), TemporalFactors(ctx));
       }
-      const ContourFitResult r = fit.Run(start);
-      ctx.CountResidualEvaluations(r.residual_evaluations);
-      refined = r.x;
-    } else {
-      refined = RunPsi(start, ctx);
+      std::vector<State> candidates = {start};
+      for (size_t k = 0; k <= restart_offsets_.size(); ++k) {
+        State from = start;
+        if (k > 0) {
+          from += restart_offsets_[k - 1];
+          ctx.model().ReflectIntoLimits(&from);
+        }
+        const ContourFitResult r = fit.Run(from);
+        ctx.CountResidualEvaluations(r.residual_evaluations);
+        candidates.push_back(r.x);
+      }
+      // The cheapest by psi; the start when refinement did not help.
+      CostBatch check;
+      ctx.Evaluate(candidates, &check);
+      // Ties: the refined estimate over the start, the estimate's refinement over a restart's.
+      size_t best = check.total[1] <= check.total[0] ? 1 : 0;
+      for (size_t k = 2; k < candidates.size(); ++k) {
+        if (check.total[k] < check.total[best]) best = k;
+      }
+      ctx.RecordLayer(check.total[best]);
+      return candidates[best];
     }
+    refined = RunPsi(start, ctx);
     // Keep the start when refinement did not help (psi is what the search is judged by).
     CostBatch check;
     ctx.Evaluate({start, refined}, &check);
@@ -212,7 +266,8 @@ class CeresRefine final : public SearchStage {
   }
 
   RefineOptions o_;
-  int dofs_ = 0;           // the model's state size (Configure)
+  std::vector<State> restart_offsets_;  // state offsets of the further starts (Configure)
+  int dofs_ = 0;                        // the model's state size (Configure)
   bool contours_ = false;  // the contour method (Configure: from method and the likelihood)
 };
 
@@ -234,4 +289,6 @@ MOCAP_DEFINE_PLUGIN(
     "temporal_fade (0): contours: the pull fades on coordinates whose recent motion per "
     "frame passes this many units\n"
     "model_spacing_px (2): contours: model fragment spacing\n"
+    "restarts ({}): contours: {link: [offset, ...]}, further starts with that link's block "
+    "moved; psi keeps the cheapest\n"
     "step_mm (4), step_rad (0.02): psi: central-difference steps")

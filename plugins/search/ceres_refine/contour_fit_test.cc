@@ -178,5 +178,55 @@ TEST_F(ContourFitOnSyntheticFrame, ThePluginRefinesThroughTheLikelihoodsTransfor
   EXPECT_LT(EndpointError(x), 0.5 * EndpointError(start));
 }
 
+// restarts: a forearm and upper arm swung 1 rad away are out of the local refinement's reach;
+// a further start with that block moved back finds the truth, and psi picks it. The offsets are
+// checked against the model.
+TEST_F(ContourFitOnSyntheticFrame, ThePluginsRestartsReachALimbTheStartHasFarOff) {
+  LikelihoodCapabilities caps;
+  caps.per_link_costs = (*lik_)->decomposable();
+  caps.links = static_cast<int>(model().links().size());
+  caps.distance_transforms = (*lik_)->provides_distance_transforms();
+  auto make = [&](const Json& options) {
+    auto stage = registry_->CreateSearch("ceres_refine", ConfigNode(options, "/o"), "/t");
+    stage->Configure(model(), caps);
+    return stage;
+  };
+  const int arm = model().links()[model().LinkIndex("right_upper_arm")].dof_offset;
+  State start = truth();
+  start[arm + 1] += 1.0;  // swung forward
+  model().ReflectIntoLimits(&start);
+  auto run = [&](const Json& options, std::int64_t* evaluations) {
+    auto stage = make(options);
+    SearchContext ctx(model(), **lik_, 1);
+    ctx.SetCameras(seq_->cameras());
+    const State x = stage->Run(start, ctx);
+    *evaluations = ctx.evaluations();
+    EXPECT_EQ(*evaluations, stage->SamplesPerFrame());
+    return x;
+  };
+  std::int64_t plain_evaluations = 0, restart_evaluations = 0;
+  const State plain = run(Json::object(), &plain_evaluations);
+  const State restarted =
+      run({{"restarts", {{"right_upper_arm", {{0.0, -1.0, 0.0}, {0.0, 0.5, 0.0}}}}}},
+          &restart_evaluations);
+  EXPECT_EQ(plain_evaluations, 2);
+  EXPECT_EQ(restart_evaluations, 4);  // start, the estimate's refinement and two restarts
+  EXPECT_GT(EndpointError(plain), 40.0) << "the plain refinement reached the arm anyway";
+  EXPECT_LT(EndpointError(restarted), 0.3 * EndpointError(plain));
+  EXPECT_NEAR(restarted[arm + 1], truth()[arm + 1], 0.1);
+  // Offsets are checked against the model's links and their blocks.
+  auto message = [&](const Json& restarts) -> std::string {
+    try {
+      make({{"restarts", restarts}});
+    } catch (const ConfigError& e) {
+      return e.what();
+    }
+    return "";
+  };
+  EXPECT_NE(message({{"tail", {{0.0}}}}).find("/o/restarts/tail"), std::string::npos);
+  EXPECT_NE(message({{"head", {{0.1, 0.2}}}}).find("/o/restarts/head/0"), std::string::npos);
+  EXPECT_NE(message({{"head", 3}}).find("list of offsets"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace mocap
