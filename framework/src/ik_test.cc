@@ -204,5 +204,47 @@ TEST(Ik, FitsTheCmuWalk) {
   EXPECT_NEAR(d.head_length, 308, 5);
 }
 
+// The chest's spine joint (skeleton.h) against the rigid torso on the extended benchmark's clips,
+// as it resamples them (75 frames at 60 Hz): the running clip and the punches of Boxing_Toes.
+// Measured (mean over frames of the rms miss of the clip's endpoints): the run 10.2 -> 4.8 mm,
+// the punches 20.3 -> 9.7 mm; the bounds leave a margin.
+double MeanIkRms(const std::vector<Endpoints>& frames, bool chest) {
+  BodyDimensions base;
+  base.ankles = true;
+  base.chest = chest;
+  BodyDimensions d = FitDimensions(frames, base);
+  d.chest_height = 0.4 * d.torso_length;
+  const KinematicSkeleton model(d);
+  double sum = 0;
+  for (const IkResult& r : FitSequence(model, frames, model.DefaultPose())) sum += r.rms_mm;
+  return sum / frames.size();
+}
+
+TEST(Ik, TheChestFitsTheBenchmarksClipsCloserThanTheRigidTorso) {
+  struct Clip {
+    std::string path;
+    double unit_mm;
+    int first;
+  };
+  const std::vector<Clip> clips = {{SharedFile("cmu-fast/38_03_run.bvh"), kCmuUnitMm, 31},
+                                   {"/usr/share/assimp/models/BVH/Boxing_Toes.bvh", 10, 526}};
+  int fitted = 0;
+  for (const Clip& c : clips) {
+    if (c.path.empty() || !std::ifstream(c.path).good()) continue;  // absent: skipped below
+    const BvhClip clip = ReadBvh(c.path);
+    const BvhFrameConvention convention(c.unit_mm);
+    const EndpointJointMap map = DefaultEndpointMap(clip);
+    std::vector<Endpoints> frames;
+    for (double f : ResampleFrames(clip, c.first, 75, 60)) {
+      frames.push_back(BvhEndpoints(clip, f, convention, map));
+    }
+    const double rigid = MeanIkRms(frames, false), chest = MeanIkRms(frames, true);
+    std::printf("%s: IK rms %.1f mm rigid, %.1f mm with the chest\n", c.path.c_str(), rigid, chest);
+    EXPECT_LT(chest, 0.6 * rigid) << c.path;
+    ++fitted;
+  }
+  if (fitted == 0) GTEST_SKIP() << "neither ../shared/data/cmu-fast nor assimp-testmodels found";
+}
+
 }  // namespace
 }  // namespace mocap
