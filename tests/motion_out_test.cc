@@ -217,6 +217,34 @@ TEST_F(MotionOut, ExportOfAResultsFolderTakesEveryRunAndFormatsChoose) {
   EXPECT_FALSE(fs::exists(out + "/tiny_overlay.avi"));
 }
 
+// A run made with relative paths (its dataset) exports from another directory: run.json records
+// the directory the run saw them from.
+TEST_F(MotionOut, ARunWithRelativePathsExportsFromAnotherDirectory) {
+  const std::string dir = testing::FreshDir("motion_out_relative");
+  fs::create_directories(dir + "/project");
+  fs::create_directories(dir + "/elsewhere");
+  Json m = TinyManifest();
+  m["dataset"]["path"] = "data/walk";  // relative to the project folder
+  WriteFileAtomic(dir + "/project/manifest.json", m.dump(2));
+  ASSERT_EQ(testing::Shell("cd " + dir + "/project && " + kMocap +
+                               " run manifest.json -q --out results" + kPlugins,
+                           dir + "/run.log"),
+            0)
+      << ReadFile(dir + "/run.log");
+  const Json run = Json::parse(ReadFile(dir + "/project/results/tiny/run.json"));
+  EXPECT_EQ(run["sequence"], "data/walk");
+  EXPECT_TRUE(fs::equivalent(run["cwd"].get<std::string>(), dir + "/project"));
+  ASSERT_EQ(
+      testing::Shell("cd " + dir + "/elsewhere && " + kMocap +
+                         " export ../project/results/tiny --formats bvh,video --out out" + kPlugins,
+                     dir + "/export.log"),
+      0)
+      << ReadFile(dir + "/export.log");
+  EXPECT_TRUE(fs::exists(dir + "/elsewhere/out/tiny.bvh"));
+  EXPECT_GT(fs::file_size(dir + "/elsewhere/out/tiny_overlay.avi"), 0u);  // the images were read
+  EXPECT_FALSE(fs::exists(dir + "/elsewhere/data"));
+}
+
 // Each camera's picture has the joints drawn where the camera projects them.
 void ExpectJointsDrawn(const std::string& dir, int frame, const SequenceReader& seq,
                        const BodyModel& model, const State& x, const std::vector<int>& joints) {

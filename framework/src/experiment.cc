@@ -334,6 +334,7 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
                   {"repeat", run.repeat},
                   {"index", run.index},
                   {"sequence", seq_dir},
+                  {"cwd", fs::current_path().string()},  // what relative paths are relative to
                   {"model", m["model"]["type"]},
                   {"likelihood", m["likelihood"]["type"]},
                   {"search", tracker->stage_types()},

@@ -385,6 +385,33 @@ std::vector<std::string> RunFoldersOf(const std::string& results_dir) {
   return runs;
 }
 
+namespace {
+
+// The process's current directory set to `dir` for a scope (nothing when `dir` is empty, gone,
+// or already current), and put back at its end.
+class ScopedCurrentPath {
+ public:
+  explicit ScopedCurrentPath(const std::string& dir) {
+    std::error_code ec;
+    if (dir.empty() || !fs::is_directory(dir, ec)) return;
+    const fs::path here = fs::current_path(ec);
+    if (ec || fs::equivalent(here, dir, ec)) return;
+    fs::current_path(dir, ec);
+    if (!ec) previous_ = here;
+  }
+  ~ScopedCurrentPath() {
+    std::error_code ec;
+    if (!previous_.empty()) fs::current_path(previous_, ec);
+  }
+  ScopedCurrentPath(const ScopedCurrentPath&) = delete;
+  ScopedCurrentPath& operator=(const ScopedCurrentPath&) = delete;
+
+ private:
+  fs::path previous_;
+};
+
+}  // namespace
+
 RunResult LoadRunResult(const std::string& dir, const PluginRegistry& registry) {
   RunResult r;
   r.dir = dir;
@@ -401,9 +428,18 @@ RunResult LoadRunResult(const std::string& dir, const PluginRegistry& registry) 
       !m["model"]["type"].is_string()) {
     throw std::runtime_error(run_path + ": /manifest/model/type must name a body model");
   }
+  // The run's own directory: the sequence by its absolute path there (its images are read
+  // later), the dataset and the model built from there.
+  const std::string cwd = r.run.contains("cwd") && r.run["cwd"].is_string() ? r.run["cwd"] : "";
+  std::string sequence = r.run["sequence"].get<std::string>();
+  std::error_code ec;
+  if (!cwd.empty() && fs::path(sequence).is_relative() &&
+      fs::exists(fs::path(cwd) / sequence, ec)) {
+    sequence = (fs::path(cwd) / sequence).lexically_normal().string();
+  }
   try {
-    r.sequence =
-        std::make_shared<SequenceReader>(OpenDataset(m, r.run["sequence"].get<std::string>()));
+    const ScopedCurrentPath there(cwd);
+    r.sequence = std::make_shared<SequenceReader>(OpenDataset(m, sequence));
     const Json options = SubjectModelOptions(OptionsOf(m["model"]), *r.sequence);
     r.motion.model = registry.CreateModel(m["model"]["type"].get<std::string>(),
                                           ConfigNode(options, "/manifest/model/options"),

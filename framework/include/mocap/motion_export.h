@@ -81,7 +81,12 @@ cv::Mat Mosaic(const std::vector<cv::Mat>& tiles);
 // A result's run folder (`mocap run`'s OUT/<run>): run.json (the resolved manifest and the
 // sequence), frames.jsonl (the pose of every frame). The model is made by the registry from the
 // manifest's model with the subject's dimensions added (SubjectModelOptions), as the run
-// tracked it. Errors name the file and its line.
+// tracked it. Errors name the file and its line. The run's relative paths (the sequence, a
+// mesh file in the model's options, ...) are as `mocap run` saw them from the directory it ran
+// in, which run.json records ("cwd"): the sequence is opened there, and the dataset and the
+// model are built with the process's current directory set there for the while (not safe
+// against other threads that use relative paths meanwhile), so that a result exports from
+// anywhere. A record without "cwd", or whose directory is gone, resolves from the current one.
 struct RunResult {
   std::string dir, name;
   Json run;  // run.json
