@@ -244,19 +244,25 @@ std::vector<TubeRing> CutTubeRings(const std::vector<TubeRing>& rings, double sp
   return out;
 }
 
-State StateForModel(const BodyModel& model, const State& x) {
+namespace {
+
+// Whether `model` has a chest and `size` is its state without the chest's block.
+bool IsStraightSpineState(const BodyModel& model, int size) {
   const auto* skeleton = dynamic_cast<const SkeletonBodyModel*>(&model);
-  if (skeleton == nullptr || skeleton->chest_link() < 0 || x.size() + 3 != model.StateSize()) {
-    return x;
-  }
+  return skeleton != nullptr && skeleton->chest_link() >= 0 && size + 3 == model.StateSize();
+}
+
+}  // namespace
+
+State StateForModel(const BodyModel& model, const State& x) {
+  if (!IsStraightSpineState(model, static_cast<int>(x.size()))) return x;
   State lifted = State::Zero(model.StateSize());
   lifted.head(x.size()) = x;  // the chest's block is the state's last
   return lifted;
 }
 
 bool StateFitsModel(const BodyModel& model, int size) {
-  return size == model.StateSize() ||
-         StateForModel(model, State::Zero(size)).size() == model.StateSize();
+  return size == model.StateSize() || IsStraightSpineState(model, size);
 }
 
 }  // namespace mocap

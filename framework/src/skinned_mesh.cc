@@ -89,16 +89,20 @@ Profile CutTorsoProfile(const Profile& whole, double split, bool upper) {
   return p;
 }
 
+// The rigid torso's profile, pelvis to neck.
+Profile TorsoProfile() {
+  return {{{0, 125, 95}, {0.55, 127, 90}, {0.92, 150, 95}, {1, 82, 57}}, 55, 25};
+}
+
 Profile LinkProfile(const SkeletonBodyModel& skeleton, int link) {
   const double length = skeleton.LinkLength(link);
   if (skeleton.chest_link() >= 0 && (link == kTorso || link == skeleton.chest_link())) {
     const BodyDimensions& d = skeleton.dimensions();
-    return CutTorsoProfile(LinkProfile(KinematicSkeleton(BodyDimensions()), kTorso),
-                           d.chest_height / d.torso_length, link != kTorso);
+    return CutTorsoProfile(TorsoProfile(), d.chest_height / d.torso_length, link != kTorso);
   }
   switch (link) {
     case kTorso:
-      return {{{0, 125, 95}, {0.55, 127, 90}, {0.92, 150, 95}, {1, 82, 57}}, 55, 25};
+      return TorsoProfile();
     case kHead:  // the top cap ends exactly at the head's length (the top of the head)
       return {{{0, 45, 45}, {0.2, 75, 82}, {0.55, 88, 98}, {0.8, 80, 90}}, 15, 0.2 * length};
     case kLeftUpperArm:

@@ -175,7 +175,6 @@ class CeresRefine final : public SearchStage {
   }
 
   State Run(const State& start, SearchContext& ctx) override {
-    State refined = start;
     std::vector<ObservationView> observations;
     if (contours_) {
       for (int c = 0; c < static_cast<int>(ctx.cameras().size()); ++c) {
@@ -191,6 +190,7 @@ class CeresRefine final : public SearchStage {
           "ceres_refine: method \"contours\" needs the sequence's cameras and the likelihood's "
           "distance transforms, and the frame has none");
     }
+    std::vector<State> candidates = {start};  // the start, then the refinements
     if (have_transforms) {
       std::vector<ContourFitView> views;
       for (size_t c = 0; c < observations.size(); ++c) {
@@ -201,7 +201,6 @@ class CeresRefine final : public SearchStage {
       if (ctx.prediction().size() == start.size()) {
         fit.SetTemporalCentre(ctx.prediction(), TemporalFactors(ctx));
       }
-      std::vector<State> candidates = {start};
       for (size_t k = 0; k <= restart_offsets_.size(); ++k) {
         State from = start;
         if (k > 0) {
@@ -212,23 +211,20 @@ class CeresRefine final : public SearchStage {
         ctx.CountResidualEvaluations(r.residual_evaluations);
         candidates.push_back(r.x);
       }
-      // The cheapest by psi; the start when refinement did not help.
-      CostBatch check;
-      ctx.Evaluate(candidates, &check);
-      // Ties: the refined estimate over the start, the estimate's refinement over a restart's.
-      size_t best = check.total[1] <= check.total[0] ? 1 : 0;
-      for (size_t k = 2; k < candidates.size(); ++k) {
-        if (check.total[k] < check.total[best]) best = k;
-      }
-      ctx.RecordLayer(check.total[best]);
-      return candidates[best];
+    } else {
+      candidates.push_back(RunPsi(start, ctx));
     }
-    refined = RunPsi(start, ctx);
-    // Keep the start when refinement did not help (psi is what the search is judged by).
+    // The cheapest by psi (what the search is judged by); the start when refinement did not
+    // help. Ties: the refined estimate over the start, the estimate's refinement over a
+    // restart's.
     CostBatch check;
-    ctx.Evaluate({start, refined}, &check);
-    ctx.RecordLayer(check.total[1]);
-    return check.total[1] <= check.total[0] ? refined : start;
+    ctx.Evaluate(candidates, &check);
+    size_t refined = 1;  // the cheapest refinement, recorded as the stage's layer
+    for (size_t k = 2; k < candidates.size(); ++k) {
+      if (check.total[k] < check.total[refined]) refined = k;
+    }
+    ctx.RecordLayer(check.total[refined]);
+    return check.total[refined] <= check.total[0] ? candidates[refined] : start;
   }
 
  private:

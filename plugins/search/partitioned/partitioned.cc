@@ -50,6 +50,7 @@ class PartitionedSampling final : public SearchStage {
           "none (set its option decompose: true)");
     }
     links_ = static_cast<int>(model.links().size());
+    order_ = TopologicalOrder(model.links());
   }
 
   // Each sweep: one step per link; plus the final weighting by the overall cost.
@@ -64,9 +65,8 @@ class PartitionedSampling final : public SearchStage {
     std::vector<State> x(o_.particles, start);
     std::normal_distribution<double> g(0.0, 1.0);
     CostBatch costs;
-    const std::vector<int> order = TopologicalOrder(links);
     for (int m = 0; m < o_.layers; ++m) {
-      for (const int l : order) {
+      for (const int l : order_) {
         const int off = links[l].dof_offset, n = links[l].dof_count;
         // Diffuse only this partition: the initial spread in the first sweep, then adaptive.
         if (m == 0) {
@@ -104,7 +104,8 @@ class PartitionedSampling final : public SearchStage {
 
  private:
   PartitionedOptions o_;
-  int links_ = 0;  // the model's link count (Configure)
+  int links_ = 0;           // the model's link count (Configure)
+  std::vector<int> order_;  // its links root first (Configure)
 };
 
 }  // namespace
