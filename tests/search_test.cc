@@ -5,11 +5,13 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <regex>
 
 #include "mocap/body_model.h"
 #include "mocap/decomposition.h"
 #include "mocap/likelihood.h"
+#include "mocap/particles.h"
 #include "mocap/skeleton.h"
 #include "test_util.h"
 
@@ -301,6 +303,89 @@ TEST(AnnealingSearch, RefusesOptionsOfOtherVariants) {
             "/search/0/options/beta: applies to hd_isa and hd_apf only, not to isa");
   EXPECT_NE(error("apf", {{"marginal", "chain"}}), "");
   EXPECT_EQ(error("hd_apf", {{"augment_torso", false}}), "");
+}
+
+// The first layer's samples, as a likelihood sees them.
+class FirstLayerRecorder : public QuadraticLikelihood {
+ public:
+  using QuadraticLikelihood::QuadraticLikelihood;
+  void Evaluate(const std::vector<State>& poses, CostBatch* out) const override {
+    if (first_.empty()) first_ = poses;
+    QuadraticLikelihood::Evaluate(poses, out);
+  }
+  mutable std::vector<State> first_;
+};
+
+// init_link_rad: that link's first-layer spread instead of init_joint_rad. keep_orientation:
+// a spread of the torso alone leaves its children pointing where they did in the start.
+TEST(AnnealingSearch, PerLinkSpreadsAndKeptOrientationsShapeTheFirstLayer) {
+  Fixture f;
+  const int arm = f.model->LinkIndex("left_upper_arm"), leg = f.model->LinkIndex("left_upper_leg");
+  const LinkInfo& a = f.model->links()[arm];
+  const LinkInfo& g = f.model->links()[leg];
+  auto first_layer = [&](const std::string& type, const Json& options) {
+    FirstLayerRecorder lik(*f.model, f.target);
+    Json o = {{"layers", 1}, {"particles", 2000}, {"init_joint_rad", 0.02}};
+    o.update(options);
+    auto stage = MakeStage(*f.registry, type, o, *f.model, lik);
+    SearchContext ctx(*f.model, lik, 3);
+    stage->Run(f.target, ctx);
+    return lik.first_;
+  };
+  auto spread = [&](const std::vector<State>& x, int d) {
+    double m = 0, v = 0;
+    for (const State& s : x) m += s[d] / x.size();
+    for (const State& s : x) v += (s[d] - m) * (s[d] - m) / (x.size() - 1);
+    return std::sqrt(v);
+  };
+  for (const char* type : {"isa", "hd_isa"}) {
+    const auto x = first_layer(type, {{"init_link_rad", {{"left_upper_arm", 0.2}}}});
+    EXPECT_NEAR(spread(x, a.dof_offset + 1), 0.2, 0.02) << type;
+    EXPECT_NEAR(spread(x, g.dof_offset + 1), 0.02, 0.003) << type;
+  }
+  // The torso turns by 0.2 rad; with its children kept, the arm's and thigh's world rotations
+  // are the start's (their own spread is 0), without, they turn with it.
+  const Json turn = {{"init_joint_rad", 0.0}, {"init_global_rad", 0.2}, {"init_translation_mm", 0}};
+  Json kept = turn;
+  kept["keep_orientation"] = {"torso"};
+  const auto start_world = OrientationKeeper::WorldRotations(*f.model, f.target);
+  // The share of samples whose link has the start's world rotation (a kept angle that leaves
+  // the joint's limits is reflected back, so not every sample can keep it).
+  auto unchanged = [&](const std::vector<State>& x, int link) {
+    double n = 0;
+    for (const State& s : x) {
+      const auto w = OrientationKeeper::WorldRotations(*f.model, s);
+      n += (w[link] - start_world[link]).norm() < 1e-9 ? 1.0 / x.size() : 0.0;
+    }
+    return n;
+  };
+  for (const char* type : {"isa", "hd_isa"}) {
+    const auto free = first_layer(type, turn), held = first_layer(type, kept);
+    for (const int link : {arm, leg}) {
+      EXPECT_EQ(unchanged(free, link), 0.0) << type;
+      EXPECT_GT(unchanged(held, link), 0.9) << type;
+    }
+  }
+  // Names the model lacks are errors at the option's entry.
+  auto error = [&](const Json& options) -> std::string {
+    QuadraticLikelihood lik(*f.model, f.target);
+    try {
+      MakeStage(*f.registry, "hd_isa", options, *f.model, lik);
+    } catch (const ConfigError& e) {
+      return e.what();
+    }
+    return "";
+  };
+  EXPECT_NE(
+      error({{"keep_orientation", {"torso", "tail"}}}).find("/search/0/options/keep_orientation/1"),
+      std::string::npos);
+  EXPECT_NE(
+      error({{"init_link_rad", {{"tail", 0.1}}}}).find("/search/0/options/init_link_rad/tail"),
+      std::string::npos);
+  EXPECT_NE(error({{"init_link_rad", {{"torso", 0.1}}}}).find("init_global_rad"),
+            std::string::npos);
+  EXPECT_NE(error({{"init_link_rad", {{"head", -1}}}}).find("init_link_rad/head"),
+            std::string::npos);
 }
 
 // relabel_every k: after every k-th layer but the last, the prior is updated from the current

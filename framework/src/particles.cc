@@ -1,6 +1,7 @@
 #include "mocap/particles.h"
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 
 namespace mocap {
@@ -123,6 +124,68 @@ void Diffuse(const Eigen::MatrixXd& cov, int offset, std::vector<State>* samples
   for (State& s : *samples) {
     for (int i = 0; i < z.size(); ++i) z[i] = g(rng);
     s.segment(offset, cov.rows()) += a * z;
+  }
+}
+
+OrientationKeeper::OrientationKeeper(const BodyModel& model, const std::vector<int>& parents) {
+  const auto& links = model.links();
+  const auto& kinds = model.dof_kinds();
+  order_ = TopologicalOrder(links);
+  is_kept_.assign(links.size(), false);
+  offset_.assign(links.size(), Eigen::Matrix3d::Identity());
+  // T_c = T_p * Offset_c * R_c(X_c): the offset's rotation, read at the default pose.
+  const State x0 = model.DefaultPose();
+  const std::vector<Eigen::Matrix3d> w = WorldRotations(model, x0);
+  for (size_t c = 0; c < links.size(); ++c) {
+    const LinkInfo& l = links[c];
+    if (l.parent < 0 || std::find(parents.begin(), parents.end(), l.parent) == parents.end() ||
+        l.dof_count != 3) {
+      continue;
+    }
+    bool rotation = true;
+    for (int d = 0; d < 3; ++d) rotation &= kinds[l.dof_offset + d] == DofKind::kRotation;
+    if (!rotation) continue;
+    const int o = l.dof_offset;
+    offset_[c] =
+        w[l.parent].transpose() * w[c] * EulerZXYToMatrix(x0[o], x0[o + 1], x0[o + 2]).transpose();
+    is_kept_[c] = true;
+    kept_.push_back(static_cast<int>(c));
+  }
+}
+
+std::vector<Eigen::Matrix3d> OrientationKeeper::WorldRotations(const BodyModel& model,
+                                                               const State& x) {
+  const std::vector<Eigen::Isometry3d> t = model.ForwardKinematics(x);
+  std::vector<Eigen::Matrix3d> w(t.size());
+  for (size_t i = 0; i < t.size(); ++i) w[i] = t[i].linear();
+  return w;
+}
+
+void OrientationKeeper::Keep(const BodyModel& model,
+                             const std::vector<Eigen::Matrix3d>& parent_frame, State* x) const {
+  if (kept_.empty()) return;
+  const auto& links = model.links();
+  const std::vector<Eigen::Matrix3d> old = WorldRotations(model, *x);
+  std::vector<Eigen::Matrix3d> now(old.size());  // world rotations after the rewrite
+  for (const int i : order_) {
+    const int p = links[i].parent;
+    if (p < 0) {
+      now[i] = old[i];
+      continue;
+    }
+    const Eigen::Matrix3d relative = old[p].transpose() * old[i];  // depends on X_i alone
+    if (!is_kept_[i]) {
+      now[i] = now[p] * relative;
+      continue;
+    }
+    now[i] = parent_frame[i] * relative;
+    const int o = links[i].dof_offset;
+    Eigen::Vector3d e = MatrixToEulerZXY(offset_[i].transpose() * now[p].transpose() * now[i]);
+    for (int k = 0; k < 3; k += 2) {  // the Euler wrap nearest the block's old angles
+      while (e[k] - (*x)[o + k] > M_PI) e[k] -= 2 * M_PI;
+      while (e[k] - (*x)[o + k] < -M_PI) e[k] += 2 * M_PI;
+    }
+    x->segment<3>(o) = e;
   }
 }
 

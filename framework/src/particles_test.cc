@@ -53,5 +53,62 @@ TEST(DrawIndex, FollowsTheWeights) {
   EXPECT_NEAR(count[0] / 30000.0, 0.1, 0.02);
 }
 
+// The keeper: a chest twist moves the shoulders but leaves the arms' and head's world orientation
+// as they were; without it the arms swing with the chest. The legs (children of the torso, which
+// is not chosen) are left alone, and a hinge (the forearm) follows its re-expressed parent.
+TEST(OrientationKeeper, AChestTwistLeavesTheArmsPointingWhereTheyDid) {
+  BodyDimensions d;
+  d.chest = true;
+  const KinematicSkeleton model(d);
+  const int chest = model.chest_link();
+  const OrientationKeeper keeper(model, {chest});
+  ASSERT_EQ(keeper.kept().size(), 3u);  // head and both upper arms
+  State before = model.DefaultPose();
+  before[model.links()[kLeftUpperArm].dof_offset + 1] = 0.7;  // an arm raised forward
+  before[model.links()[kRightLowerArm].dof_offset] = 1.2;
+  const auto frame_of = [&](const State& x) {
+    const std::vector<Eigen::Matrix3d> w = OrientationKeeper::WorldRotations(model, x);
+    std::vector<Eigen::Matrix3d> f(w.size(), Eigen::Matrix3d::Identity());
+    for (size_t i = 0; i < w.size(); ++i) {
+      if (model.links()[i].parent >= 0) f[i] = w[model.links()[i].parent];
+    }
+    return f;
+  };
+  State twisted = before;
+  twisted[model.links()[chest].dof_offset] += 0.6;  // the chest turns 0.6 rad about the spine
+  twisted[model.links()[chest].dof_offset + 1] += 0.2;
+  State kept = twisted;
+  keeper.Keep(model, frame_of(before), &kept);
+  const auto w0 = OrientationKeeper::WorldRotations(model, before);
+  const auto w_twisted = OrientationKeeper::WorldRotations(model, twisted);
+  const auto w_kept = OrientationKeeper::WorldRotations(model, kept);
+  for (const int l : {kHead, kLeftUpperArm, kRightUpperArm, kLeftLowerArm, kRightLowerArm}) {
+    EXPECT_LT((w_kept[l] - w0[l]).norm(), 1e-9) << model.links()[l].name;
+    EXPECT_GT((w_twisted[l] - w0[l]).norm(), 0.3) << model.links()[l].name;
+  }
+  EXPECT_LT((w_kept[chest] - w_twisted[chest]).norm(), 1e-12);  // the chest's own move stays
+  for (const int l : {kLeftUpperLeg, kRightLowerLeg}) {
+    EXPECT_LT((w_kept[l] - w0[l]).norm(), 1e-12) << model.links()[l].name;
+  }
+  // The shoulders still move with the chest: only orientations are kept.
+  const auto t0 = model.ForwardKinematics(before), t_kept = model.ForwardKinematics(kept);
+  EXPECT_GT((t_kept[kLeftUpperArm].translation() - t0[kLeftUpperArm].translation()).norm(), 50);
+  // Only the kept links' blocks change, and the hinge's not at all.
+  for (int l = 0; l < static_cast<int>(model.links().size()); ++l) {
+    const LinkInfo& info = model.links()[l];
+    const bool is_kept = l == kHead || l == kLeftUpperArm || l == kRightUpperArm;
+    const double change = (kept.segment(info.dof_offset, info.dof_count) -
+                           twisted.segment(info.dof_offset, info.dof_count))
+                              .norm();
+    if (is_kept) {
+      EXPECT_GT(change, 0.1) << info.name;
+    } else {
+      EXPECT_EQ(change, 0.0) << info.name;
+    }
+  }
+  // Nothing chosen, nothing kept.
+  EXPECT_TRUE(OrientationKeeper(model, {}).empty());
+}
+
 }  // namespace
 }  // namespace mocap

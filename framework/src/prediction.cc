@@ -22,12 +22,27 @@ class ConstantPosition final : public Prediction {
 
 class ConstantVelocity final : public Prediction {
  public:
-  explicit ConstantVelocity(double damping) : damping_(damping) {}
+  ConstantVelocity(double damping, std::vector<std::string> links, std::string links_pointer)
+      : damping_(damping), links_(std::move(links)), links_pointer_(std::move(links_pointer)) {}
   void Reset(const State& initial) override { last_ = before_ = initial; }
   State Predict(const BodyModel& model) const override {
     // 2 X_{t-1} - X_{t-2} exactly when undamped (the same bits as before damping existed).
     State x =
         damping_ == 1.0 ? State(2 * last_ - before_) : State(last_ + damping_ * (last_ - before_));
+    if (!links_.empty()) {
+      // Only the listed links' blocks move on; every other block stays where it was.
+      State moved = x;
+      x = last_;
+      for (size_t i = 0; i < links_.size(); ++i) {
+        const int l = model.LinkIndex(links_[i]);
+        if (l < 0) {
+          throw ConfigError(links_pointer_ + "/" + std::to_string(i),
+                            "the model has no link \"" + links_[i] + "\"");
+        }
+        const LinkInfo& info = model.links()[l];
+        x.segment(info.dof_offset, info.dof_count) = moved.segment(info.dof_offset, info.dof_count);
+      }
+    }
     model.ReflectIntoLimits(&x);
     return x;
   }
@@ -38,6 +53,8 @@ class ConstantVelocity final : public Prediction {
 
  private:
   double damping_ = 1.0;
+  std::vector<std::string> links_;  // empty: all
+  std::string links_pointer_;
   State last_, before_;
 };
 
@@ -58,8 +75,22 @@ std::unique_ptr<Prediction> CreatePrediction(const ConfigNode& block) {
   } else if (r.Has("damping")) {
     throw ConfigError(block.ChildPointer("damping"), "applies to damped_velocity only");
   }
+  std::vector<std::string> links;
+  const ConfigNode list = r.Child("links");
+  if (!list.json().is_null()) {
+    if (type == "constant_position") list.Fail("applies to the velocity predictions only");
+    if (!list.json().is_array() || list.json().empty()) list.Fail("must be a list of link names");
+    for (size_t i = 0; i < list.json().size(); ++i) {
+      if (!list.json()[i].is_string()) {
+        throw ConfigError(list.pointer() + "/" + std::to_string(i), "must be a link name");
+      }
+      links.push_back(list.json()[i].get<std::string>());
+    }
+  }
   r.Finish();
-  if (type != "constant_position") return std::make_unique<ConstantVelocity>(damping);
+  if (type != "constant_position") {
+    return std::make_unique<ConstantVelocity>(damping, std::move(links), list.pointer());
+  }
   return std::make_unique<ConstantPosition>();
 }
 

@@ -41,6 +41,28 @@ TEST(Prediction, EachTypeExtrapolatesByItsOwnFactor) {
             h.PredictAfterBoth({{"type", "constant_velocity"}}));
 }
 
+// "links": only the listed links' blocks are extrapolated, every other block stays put.
+TEST(Prediction, TheListedLinksAloneMoveOn) {
+  History h;
+  const State x = h.PredictAfterBoth({{"type", "constant_velocity"}, {"links", {"torso"}}});
+  const State all = h.PredictAfterBoth({{"type", "constant_velocity"}});
+  const LinkInfo& torso = h.model.links()[kTorso];
+  EXPECT_TRUE(x.head(torso.dof_count).isApprox(all.head(torso.dof_count)));
+  EXPECT_FALSE(x.head(torso.dof_count).isApprox(h.x1.head(torso.dof_count)));
+  const int rest = static_cast<int>(x.size()) - torso.dof_count;
+  EXPECT_EQ(x.tail(rest),  // the limbs: where they were
+            h.PredictAfterBoth({{"type", "constant_position"}}).tail(rest));
+  // A name the model does not have is an error naming the entry, when the model is known.
+  auto p = Make({{"type", "damped_velocity"}, {"links", {"torso", "tail"}}});
+  p->Reset(h.x0);
+  try {
+    p->Predict(h.model);
+    ADD_FAILURE() << "no error for a link the model lacks";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("/prediction/links/1"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Prediction, AfterResetTheFirstPredictionIsTheStart) {
   History h;
   auto p = Make({{"type", "damped_velocity"}});
@@ -62,6 +84,11 @@ TEST(Prediction, OptionsAreCheckedWithTheirPath) {
   EXPECT_NE(error({{"type", "damped_velocity"}, {"damping", 1.5}}).find("/prediction/damping"),
             std::string::npos);
   EXPECT_NE(error({{"type", "kalman"}}).find("/prediction/type"), std::string::npos);
+  EXPECT_NE(error({{"type", "constant_position"}, {"links", {"torso"}}}).find("/prediction/links"),
+            std::string::npos);
+  EXPECT_NE(
+      error({{"type", "constant_velocity"}, {"links", Json::array()}}).find("/prediction/links"),
+      std::string::npos);
 }
 
 }  // namespace

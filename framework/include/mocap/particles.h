@@ -2,6 +2,7 @@
 // §5).
 #pragma once
 
+#include <Eigen/Geometry>
 #include <random>
 #include <vector>
 
@@ -38,5 +39,37 @@ Eigen::MatrixXd SampleCovariance(const std::vector<State>& samples, int offset, 
 // Adds N(0, cov) to the block of every sample (via a Cholesky/LDLT factor with jitter).
 void Diffuse(const Eigen::MatrixXd& cov, int offset, std::vector<State>* samples,
              std::mt19937_64& rng);
+
+// Children that keep their world orientation when their parent moves (docs/method.md §5, "a
+// parent's move that leaves its children"). A link's block holds its rotation relative to its
+// parent, so a sample that turns the chest swings both arms and the head with it: a chest twist
+// that is right scores badly unless the arms' blocks happen to turn back by as much. The keeper
+// re-expresses the 3-DOF rotation block of every child of the chosen parents so that the child's
+// world orientation is the one it had in the frame its block was chosen in; its joint still moves
+// with the parent. Hinges (elbows, knees) cannot be re-expressed and are left alone.
+class OrientationKeeper {
+ public:
+  OrientationKeeper() = default;  // keeps nothing
+  // `parents`: indices of the links whose 3-DOF children keep their orientation.
+  OrientationKeeper(const BodyModel& model, const std::vector<int>& parents);
+  bool empty() const { return kept_.empty(); }
+  // The links whose blocks Keep rewrites (children of the parents with a 3-DOF rotation block).
+  const std::vector<int>& kept() const { return kept_; }
+
+  // World rotation of every link of x.
+  static std::vector<Eigen::Matrix3d> WorldRotations(const BodyModel& model, const State& x);
+  // Rewrites the block of every kept link c of x so that c's world rotation is what it would be
+  // under the parent rotation parent_frame[c] (the parent's world rotation when c's block was
+  // chosen), with x's new parent rotation instead. Parents first, so the descendants of a kept
+  // link move with it. Entries of parent_frame for links that are not kept are not read.
+  void Keep(const BodyModel& model, const std::vector<Eigen::Matrix3d>& parent_frame,
+            State* x) const;
+
+ private:
+  std::vector<int> order_;               // all links, parents first
+  std::vector<int> kept_;                // kept links
+  std::vector<bool> is_kept_;            // per link
+  std::vector<Eigen::Matrix3d> offset_;  // per link: its fixed rotation offset to the parent
+};
 
 }  // namespace mocap

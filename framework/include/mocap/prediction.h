@@ -33,6 +33,9 @@ class Prediction {
 // "damped_velocity": X-bar_t = X_{t-1} + damping (X_{t-1} - X_{t-2}), damping in [0, 1]
 //   (option "damping", 0.5): between the two, so that an overshoot of the last estimate is not
 //   doubled into the next prediction.
+// Both velocity predictions take "links": a list of link names whose blocks are extrapolated;
+//   every other block is predicted at its last position (e.g. ["torso"]: the body's heading and
+//   translation carry on, the limbs, which reverse within a punch, do not).
 const std::vector<std::string>& PredictionTypes();
 
 // Reads a `prediction` block {"type": ...}; errors name the block's JSON pointer.

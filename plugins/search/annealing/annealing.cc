@@ -41,6 +41,9 @@ struct AnnealingOptions {
   std::string covariance = kDecomposed ? "block" : "diagonal";
   // Spread of the first layer around the prediction (docs/method.md §5: 30 mm, 0.05 / 0.15 rad).
   double init_translation_mm = 30, init_global_rad = 0.05, init_joint_rad = 0.15;
+  // Per link, a first-layer spread of its own (rad) instead of init_joint_rad: {name: rad}.
+  std::vector<std::pair<std::string, double>> init_link_rad;
+  std::string init_link_rad_pointer;
   // A spread that follows the motion: each coordinate's first-layer deviation is at least
   // motion_spread times its recent displacement per frame (SearchContext::recent_motion), so a
   // fast limb is searched wider than a still one. 0: the fixed spread alone.
@@ -55,6 +58,11 @@ struct AnnealingOptions {
   // paper). A limb that moved far since the last frame otherwise keeps being scored against
   // the edges near where it was predicted.
   int relabel_every = 0;
+  // Links whose children keep their world orientation when the link's block is sampled,
+  // recombined or diffused (OrientationKeeper, docs/method.md §5): e.g. ["chest"], so that a
+  // chest twist moves the shoulders without swinging the arms. Empty: the paper's blocks.
+  std::vector<std::string> keep_orientation;
+  std::string keep_orientation_pointer;
   MarginalOptions marginal;
 };
 
@@ -72,6 +80,28 @@ AnnealingOptions ReadOptions(const ConfigNode& node) {
   o.init_global_rad = r.Double("init_global_rad", o.init_global_rad, 0, 10);
   o.init_joint_rad = r.Double("init_joint_rad", o.init_joint_rad, 0, 10);
   o.motion_spread = r.Double("motion_spread", o.motion_spread, 0, 100);
+  const ConfigNode per_link = r.Child("init_link_rad");
+  o.init_link_rad_pointer = per_link.pointer();
+  if (!per_link.json().is_null()) {
+    if (!per_link.json().is_object()) per_link.Fail("must be an object {link: rad}");
+    for (auto it = per_link.json().begin(); it != per_link.json().end(); ++it) {
+      if (!it.value().is_number() || it.value().get<double>() < 0) {
+        throw ConfigError(per_link.pointer() + "/" + it.key(), "must be a number >= 0 (rad)");
+      }
+      o.init_link_rad.emplace_back(it.key(), it.value().get<double>());
+    }
+  }
+  const ConfigNode keep = r.Child("keep_orientation");
+  o.keep_orientation_pointer = keep.pointer();
+  if (!keep.json().is_null()) {
+    if (!keep.json().is_array()) keep.Fail("must be a list of link names");
+    for (size_t i = 0; i < keep.json().size(); ++i) {
+      if (!keep.json()[i].is_string()) {
+        throw ConfigError(keep.pointer() + "/" + std::to_string(i), "must be a link name");
+      }
+      o.keep_orientation.push_back(keep.json()[i].get<std::string>());
+    }
+  }
   // Options of one variant only are refused by the others: a silent no-op ruins an experiment.
   auto refuse = [&](const char* key, const char* applies_to) {
     if (r.Has(key)) {
@@ -107,11 +137,34 @@ class AnnealingSearch final : public SearchStage {
  public:
   explicit AnnealingSearch(const ConfigNode& node) : o_(ReadOptions(node)) {}
 
-  void Configure(const BodyModel&, const LikelihoodCapabilities& caps) override {
+  void Configure(const BodyModel& model, const LikelihoodCapabilities& caps) override {
     if (kDecomposed && !caps.per_link_costs) {
       throw std::runtime_error(
           "the decomposed search needs per-link costs; the likelihood gives "
           "none (set its option decompose: true)");
+    }
+    std::vector<int> parents;
+    for (size_t i = 0; i < o_.keep_orientation.size(); ++i) {
+      const int link = model.LinkIndex(o_.keep_orientation[i]);
+      if (link < 0) {
+        std::string names;
+        for (const LinkInfo& l : model.links()) names += (names.empty() ? "" : ", ") + l.name;
+        throw ConfigError(
+            o_.keep_orientation_pointer + "/" + std::to_string(i),
+            "the model has no link \"" + o_.keep_orientation[i] + "\" (its links: " + names + ")");
+      }
+      parents.push_back(link);
+    }
+    keeper_ = OrientationKeeper(model, parents);
+    link_spread_.assign(model.links().size(), -1.0);
+    for (const auto& [name, rad] : o_.init_link_rad) {
+      const int link = model.LinkIndex(name);
+      if (link <= 0) {
+        throw ConfigError(o_.init_link_rad_pointer + "/" + name,
+                          link == 0 ? "the root's spread is init_global_rad"
+                                    : "the model has no link \"" + name + "\"");
+      }
+      link_spread_[link] = rad;
     }
   }
 
@@ -169,19 +222,40 @@ class AnnealingSearch final : public SearchStage {
     const int dim = static_cast<int>(x->front().size());
     std::vector<double> sd(dim);
     const Eigen::VectorXd& motion = ctx.recent_motion();
+    std::vector<double> joint_rad(dim, o_.init_joint_rad);
+    for (size_t l = 0; l < model.links().size(); ++l) {
+      const LinkInfo& info = model.links()[l];
+      if (link_spread_[l] < 0) continue;
+      for (int d = 0; d < info.dof_count; ++d) joint_rad[info.dof_offset + d] = link_spread_[l];
+    }
     for (int d = 0; d < dim; ++d) {
       sd[d] = kinds[d] == DofKind::kTranslation ? o_.init_translation_mm
               : d < root_dofs                   ? o_.init_global_rad
-                                                : o_.init_joint_rad;
+                                                : joint_rad[d];
       if (o_.motion_spread > 0 && motion.size() == dim) {
         sd[d] = std::max(sd[d], o_.motion_spread * motion[d]);
       }
       if (ctx.spread_scale() != 1.0) sd[d] *= ctx.spread_scale();
     }
+    const std::vector<Eigen::Matrix3d> frame =
+        keeper_.empty() ? std::vector<Eigen::Matrix3d>()
+                        : ParentFrames(model, OrientationKeeper::WorldRotations(model, x->front()));
     for (State& s : *x) {
       for (int d = 0; d < s.size(); ++d) s[d] += sd[d] * g(rng);
+      keeper_.Keep(model, frame, &s);
       model.ReflectIntoLimits(&s);
     }
+  }
+
+  // Per link, its parent's rotation in `world` (the frame a kept link's block was chosen in).
+  static std::vector<Eigen::Matrix3d> ParentFrames(const BodyModel& model,
+                                                   const std::vector<Eigen::Matrix3d>& world) {
+    std::vector<Eigen::Matrix3d> frame(world.size(), Eigen::Matrix3d::Identity());
+    for (size_t i = 0; i < world.size(); ++i) {
+      const int p = model.links()[i].parent;
+      if (p >= 0) frame[i] = world[p];
+    }
+    return frame;
   }
 
   // Eq. (11) for the plain searches (one column), Eq. (12) per link for HD (L columns).
@@ -233,12 +307,26 @@ class AnnealingSearch final : public SearchStage {
       return out;
     }
     const auto& links = model.links();
+    std::vector<std::vector<int>> source(n, std::vector<int>(links.size()));
     for (size_t l = 0; l < links.size(); ++l) {
       const Eigen::VectorXd wb = w.col(l);
       for (int j = 0; j < n; ++j) {
         const int src = pick(wb, j);
+        source[j][l] = src;
         out[j].segment(links[l].dof_offset, links[l].dof_count) =
             x[src].segment(links[l].dof_offset, links[l].dof_count);
+      }
+    }
+    if (!keeper_.empty()) {
+      // A kept link's block was weighted under its source sample's parent rotation: keep the
+      // orientation it had there on the recombined sample's parent.
+      std::vector<std::vector<Eigen::Matrix3d>> world(n);
+      for (int j = 0; j < n; ++j) world[j] = OrientationKeeper::WorldRotations(model, x[j]);
+      std::vector<Eigen::Matrix3d> frame(links.size(), Eigen::Matrix3d::Identity());
+      for (int j = 0; j < n; ++j) {
+        for (const int c : keeper_.kept()) frame[c] = world[source[j][c]][links[c].parent];
+        keeper_.Keep(model, frame, &out[j]);
+        model.ReflectIntoLimits(&out[j]);
       }
     }
     return out;
@@ -248,6 +336,12 @@ class AnnealingSearch final : public SearchStage {
   void Mutate(const BodyModel& model, std::vector<State>* x, std::mt19937_64& rng) const {
     const int dim = static_cast<int>(x->front().size());
     const auto& kinds = model.dof_kinds();
+    std::vector<std::vector<Eigen::Matrix3d>> frame;  // per sample, before the diffusion
+    if (!keeper_.empty()) {
+      for (const State& s : *x) {
+        frame.push_back(ParentFrames(model, OrientationKeeper::WorldRotations(model, s)));
+      }
+    }
     auto regularize = [&](Eigen::MatrixXd* cov, int offset) {
       *cov *= o_.gamma;
       for (int i = 0; i < cov->rows(); ++i) {
@@ -266,10 +360,15 @@ class AnnealingSearch final : public SearchStage {
         Diffuse(cov, l.dof_offset, x, rng);
       }
     }
-    for (State& s : *x) model.ReflectIntoLimits(&s);
+    for (size_t j = 0; j < x->size(); ++j) {
+      if (!keeper_.empty()) keeper_.Keep(model, frame[j], &(*x)[j]);
+      model.ReflectIntoLimits(&(*x)[j]);
+    }
   }
 
   AnnealingOptions o_;
+  OrientationKeeper keeper_;
+  std::vector<double> link_spread_;  // per link, init_link_rad's value or -1
 };
 
 }  // namespace
@@ -302,5 +401,8 @@ MOCAP_DEFINE_PLUGIN(
     "layers (10), particles (100): the budget is layers x particles per frame\n" MOCAP_ALPHA_HELP
     "gamma (0.4), delta_mm2 (1), delta_rad2 (0.0001): adaptive diffusion\n"
     "init_translation_mm (30), init_global_rad (0.05), init_joint_rad (0.15)\n"
+    "init_link_rad ({}): {link: rad}, a link's own first-layer spread instead of init_joint_rad\n"
     "motion_spread (0): first-layer spread at least this times the recent motion per "
-    "frame\n" MOCAP_VARIANT_HELP)
+    "frame\n"
+    "keep_orientation ([]): links whose children keep their world orientation when the link "
+    "moves\n" MOCAP_VARIANT_HELP)

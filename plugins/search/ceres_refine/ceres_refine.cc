@@ -235,8 +235,7 @@ class CeresRefine final : public SearchStage {
     if (o_.temporal_fade <= 0 || m.size() != ctx.model().StateSize()) return {};
     Eigen::VectorXd f(m.size());
     for (int d = 0; d < m.size(); ++d) {
-      const double unit = ctx.model().dof_kinds()[d] == DofKind::kTranslation ? 100.0 : 1.0;
-      const double r = m[d] / (o_.temporal_fade * unit);
+      const double r = m[d] / (o_.temporal_fade * StateUnit(ctx.model().dof_kinds()[d]));
       f[d] = 1.0 / (1.0 + r * r);
     }
     return f;

@@ -91,7 +91,7 @@ ContourFit::ContourFit(const BodyModel& model, std::vector<ContourFitView> views
   }
   unit_.resize(dofs_);
   for (int j = 0; j < dofs_; ++j) {
-    unit_[j] = model.dof_kinds()[j] == DofKind::kTranslation ? 100.0 : 1.0;
+    unit_[j] = StateUnit(model.dof_kinds()[j]);
   }
 }
 
