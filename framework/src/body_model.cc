@@ -35,7 +35,7 @@ void BodyModel::ReflectIntoLimits(State* x) const {
       continue;
     }
     // A full turn of an angle wraps instead of reflecting: +pi and -pi are the same rotation.
-    if (dof_kinds()[i] != DofKind::kTranslation && range >= 2 * M_PI - 1e-9) {
+    if (FullTurn(i)) {
       v = lo[i] + std::fmod(std::fmod(v - lo[i], range) + range, range);
       continue;
     }
@@ -44,6 +44,15 @@ void BodyModel::ReflectIntoLimits(State* x) const {
     if (t < 0) t += 2 * range;
     v = t <= range ? lo[i] + t : hi[i] - (t - range);
   }
+}
+
+bool BodyModel::FullTurn(int d) const {
+  return dof_kinds()[d] != DofKind::kTranslation &&
+         upper_limits()[d] - lower_limits()[d] >= 2 * M_PI - 1e-9;
+}
+
+double BodyModel::Difference(int d, double a, double b) const {
+  return FullTurn(d) ? std::remainder(a - b, 2 * M_PI) : a - b;
 }
 
 std::vector<int> TopologicalOrder(const std::vector<LinkInfo>& links) {

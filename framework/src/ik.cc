@@ -37,15 +37,10 @@ bool TorsoFrame(const Endpoints& e, Eigen::Matrix3d* r) {
   return true;
 }
 
-bool FullTurn(const BodyModel& model, int i) {
-  return model.dof_kinds()[i] != DofKind::kTranslation &&
-         model.upper_limits()[i] - model.lower_limits()[i] >= 2 * M_PI - 1e-9;
-}
-
 // Clamps every bounded coordinate into its limits (Ceres needs a feasible start).
 void ClampIntoLimits(const BodyModel& model, State* x) {
   for (int i = 0; i < x->size(); ++i) {
-    if (FullTurn(model, i)) continue;
+    if (model.FullTurn(i)) continue;
     (*x)[i] = std::min(model.upper_limits()[i], std::max(model.lower_limits()[i], (*x)[i]));
   }
 }
@@ -236,7 +231,7 @@ IkResult FitState(const BodyModel& model, const Endpoints& target, const State& 
   problem.AddResidualBlock(cost, nullptr, x.data());
   for (int i = 0; i < n; ++i) {
     // Full-turn angles stay unbounded: a bound at +-pi would stop a yaw that should wrap.
-    if (FullTurn(model, i)) continue;
+    if (model.FullTurn(i)) continue;
     problem.SetParameterLowerBound(x.data(), i, model.lower_limits()[i]);
     problem.SetParameterUpperBound(x.data(), i, model.upper_limits()[i]);
   }

@@ -113,6 +113,21 @@ Eigen::MatrixXd SampleCovariance(const std::vector<State>& samples, int offset, 
   return n > 1 ? Eigen::MatrixXd(cov / (n - 1)) : cov;
 }
 
+Eigen::MatrixXd SampleCovariance(const BodyModel& model, const std::vector<State>& samples,
+                                 int offset, int count) {
+  std::vector<int> turns;
+  for (int d = offset; d < offset + count; ++d) {
+    if (model.FullTurn(d)) turns.push_back(d);
+  }
+  if (turns.empty() || samples.empty()) return SampleCovariance(samples, offset, count);
+  std::vector<State> unwrapped = samples;
+  const State& ref = samples.front();
+  for (State& s : unwrapped) {
+    for (const int d : turns) s[d] = ref[d] + model.Difference(d, s[d], ref[d]);
+  }
+  return SampleCovariance(unwrapped, offset, count);
+}
+
 void Diffuse(const Eigen::MatrixXd& cov, int offset, std::vector<State>* samples,
              std::mt19937_64& rng) {
   // Symmetric square root through the eigen-decomposition: robust to rank deficiency.

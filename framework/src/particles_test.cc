@@ -33,6 +33,24 @@ TEST(WeightedMean, AveragesRotationsAcrossTheWrap) {
   EXPECT_NEAR(mean[0], 50, 1e-9);
 }
 
+// Samples on both sides of +-pi are close in heading: the model's covariance sees a spread of
+// 0.02 rad, not of nearly 2 pi.
+TEST(SampleCovariance, AHeadingAcrossPiIsNotAFullTurnWide) {
+  KinematicSkeleton model(BodyDimensions{});
+  const int heading = 3;
+  ASSERT_TRUE(model.FullTurn(heading));
+  ASSERT_FALSE(model.FullTurn(0));
+  std::vector<State> s(4, model.DefaultPose());
+  const double values[] = {M_PI - 0.01, -M_PI + 0.01, M_PI - 0.03, -M_PI + 0.03};
+  for (int i = 0; i < 4; ++i) s[i][heading] = values[i];
+  const double plain = SampleCovariance(s, heading, 1)(0, 0);
+  const double wrapped = SampleCovariance(model, s, heading, 1)(0, 0);
+  EXPECT_GT(plain, 10.0);
+  EXPECT_NEAR(wrapped, (0.01 * 0.01 * 2 + 0.03 * 0.03 * 2) / 3, 1e-12);
+  // Without a full turn in the block it is the plain covariance, bit for bit.
+  EXPECT_EQ(SampleCovariance(model, s, 6, 3), SampleCovariance(s, 6, 3));
+}
+
 TEST(Diffuse, SampleCovarianceMatches) {
   std::mt19937_64 rng(2);
   Eigen::Matrix2d cov;

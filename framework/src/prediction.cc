@@ -29,6 +29,11 @@ class ConstantVelocity final : public Prediction {
     // 2 X_{t-1} - X_{t-2} exactly when undamped (the same bits as before damping existed).
     State x =
         damping_ == 1.0 ? State(2 * last_ - before_) : State(last_ + damping_ * (last_ - before_));
+    // A heading that crossed +-pi between the two frames moved by the short way round, not by
+    // nearly a full turn.
+    for (int d = 0; d < x.size(); ++d) {
+      if (model.FullTurn(d)) x[d] = last_[d] + damping_ * model.Difference(d, last_[d], before_[d]);
+    }
     if (!links_.empty()) {
       // Only the listed links' blocks move on; every other block stays where it was.
       State moved = x;

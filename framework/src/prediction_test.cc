@@ -63,6 +63,25 @@ TEST(Prediction, TheListedLinksAloneMoveOn) {
   }
 }
 
+// A heading that crossed +-pi moved the short way round: the prediction carries on from there
+// instead of turning the body round (0.06 rad a frame, not 2 pi - 0.06).
+TEST(Prediction, AHeadingThatCrossedPiCarriesOn) {
+  History h;
+  const int heading = 3;
+  ASSERT_TRUE(h.model.FullTurn(heading));
+  for (const double damping : {0.5, 1.0}) {
+    auto p = Make({{"type", "damped_velocity"}, {"damping", damping}});
+    State before = h.x0, last = h.x0;
+    before[heading] = M_PI - 0.03;
+    last[heading] = -M_PI + 0.03;
+    p->Reset(before);
+    p->Update(last);
+    const double predicted = p->Predict(h.model)[heading];
+    EXPECT_NEAR(std::remainder(predicted - (last[heading] + damping * 0.06), 2 * M_PI), 0.0, 1e-9)
+        << "damping " << damping << ": " << predicted;
+  }
+}
+
 TEST(Prediction, AfterResetTheFirstPredictionIsTheStart) {
   History h;
   auto p = Make({{"type", "damped_velocity"}});

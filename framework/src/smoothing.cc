@@ -47,9 +47,7 @@ State SmoothedState(const BodyModel& model, const std::vector<State>& track, int
   // clamped coordinates as they are).
   const Eigen::VectorXd &lo = model.lower_limits(), &hi = model.upper_limits();
   for (int d = 0; d < x.size(); ++d) {
-    const bool full_turn =
-        model.dof_kinds()[d] != DofKind::kTranslation && hi[d] - lo[d] >= 2 * M_PI - 1e-9;
-    if (!full_turn) x[d] = std::clamp(x[d], lo[d], hi[d]);
+    if (!model.FullTurn(d)) x[d] = std::clamp(x[d], lo[d], hi[d]);
   }
   model.ReflectIntoLimits(&x);
   return x;

@@ -84,8 +84,14 @@ class BodyModel {
 
   // Convenience: the index of a link by name, -1 if absent.
   int LinkIndex(const std::string& name) const;
-  // Reflects every coordinate into [lower, upper] (mirror at the bounds, docs/method.md §1).
+  // Reflects every coordinate into [lower, upper] (mirror at the bounds, docs/method.md §1); a
+  // full turn wraps instead.
   void ReflectIntoLimits(State* x) const;
+  // Whether coordinate d is an angle whose limits span a full turn (the body's heading): +pi and
+  // -pi are the same rotation, so differences of it are taken modulo 2 pi, and it has no bound.
+  bool FullTurn(int d) const;
+  // a - b for coordinate d, modulo 2 pi into [-pi, pi] for a full turn.
+  double Difference(int d, double a, double b) const;
 };
 
 // The links root first, every parent before its children (breadth first from links[0]).

@@ -35,6 +35,10 @@ State WeightedMean(const BodyModel& model, const std::vector<State>& samples,
 // Covariance of the samples' [offset, offset+count) block around their (arithmetic) mean,
 // unbiased (divides by N-1).
 Eigen::MatrixXd SampleCovariance(const std::vector<State>& samples, int offset, int count);
+// The same for a model's states: a full-turn angle (the heading) is taken relative to the first
+// sample modulo 2 pi, so that samples on both sides of +-pi are close, not a full turn apart.
+Eigen::MatrixXd SampleCovariance(const BodyModel& model, const std::vector<State>& samples,
+                                 int offset, int count);
 
 // Adds N(0, cov) to the block of every sample (via a Cholesky/LDLT factor with jitter).
 void Diffuse(const Eigen::MatrixXd& cov, int offset, std::vector<State>* samples,

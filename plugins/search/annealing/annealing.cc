@@ -349,12 +349,12 @@ class AnnealingSearch final : public SearchStage {
       }
     };
     if (o_.covariance == "full") {
-      Eigen::MatrixXd cov = SampleCovariance(*x, 0, dim);
+      Eigen::MatrixXd cov = SampleCovariance(model, *x, 0, dim);
       regularize(&cov, 0);
       Diffuse(cov, 0, x, rng);
     } else {
       for (const LinkInfo& l : model.links()) {
-        Eigen::MatrixXd cov = SampleCovariance(*x, l.dof_offset, l.dof_count);
+        Eigen::MatrixXd cov = SampleCovariance(model, *x, l.dof_offset, l.dof_count);
         if (o_.covariance == "diagonal") cov = Eigen::MatrixXd(cov.diagonal().asDiagonal());
         regularize(&cov, l.dof_offset);
         Diffuse(cov, l.dof_offset, x, rng);

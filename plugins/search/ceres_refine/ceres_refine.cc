@@ -210,6 +210,7 @@ class CeresRefine final : public SearchStage {
         const ContourFitResult r = fit.Run(from);
         ctx.CountResidualEvaluations(r.residual_evaluations);
         candidates.push_back(r.x);
+        ctx.model().ReflectIntoLimits(&candidates.back());  // a heading past pi wraps
       }
     } else {
       candidates.push_back(RunPsi(start, ctx));

@@ -289,6 +289,15 @@ ContourFitResult ContourFit::Run(const State& start) {
   ContourFitResult result;
   State x = start;
   for (int j = 0; j < dofs_; ++j) {
+    if (model_.FullTurn(j)) {
+      // No bound on the heading, and the temporal centre on the start's side of +-pi: a body
+      // turning through pi is neither stopped there nor pulled a full turn back.
+      if (temporal_centre_.size() == dofs_) {
+        temporal_centre_[j] = x[j] + model_.Difference(j, temporal_centre_[j], x[j]);
+      }
+      if (has_prior_centre_) prior_centre_[j] = x[j] + model_.Difference(j, prior_centre_[j], x[j]);
+      continue;
+    }
     x[j] = std::clamp(x[j], model_.lower_limits()[j], model_.upper_limits()[j]);
   }
   auto cost_at = [&](const State& s) {
@@ -310,7 +319,7 @@ ContourFitResult ContourFit::Run(const State& start) {
         new ContourCost(this, dofs_, &result.residual_evaluations, &result.jacobian_evaluations),
         nullptr, u.data());
     for (int j = 0; j < dofs_; ++j) {
-      if (model_.lower_limits()[j] < model_.upper_limits()[j]) {
+      if (model_.lower_limits()[j] < model_.upper_limits()[j] && !model_.FullTurn(j)) {
         problem.SetParameterLowerBound(u.data(), j, model_.lower_limits()[j]);
         problem.SetParameterUpperBound(u.data(), j, model_.upper_limits()[j]);
       }

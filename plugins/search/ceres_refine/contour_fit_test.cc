@@ -156,6 +156,24 @@ TEST_F(ContourFitOnSyntheticFrame, TemporalFactorsFreeTheCoordinatesThatMove) {
   EXPECT_EQ(ones.Run(start).x, plain.Run(start).x);
 }
 
+// The heading is a full turn: a temporal centre written a turn away (as a heading that crossed
+// +-pi is) is the same centre, not a pull of 2 pi; and the heading is not bounded at +-pi.
+TEST_F(ContourFitOnSyntheticFrame, TheHeadingIsTakenModuloAFullTurn) {
+  const int heading = 3;  // the root block: translation, then the Euler angles, heading first
+  ASSERT_TRUE(model().FullTurn(heading));
+  const State start = Perturbed(25.0, 0.08);
+  ContourFitOptions held;
+  held.temporal_weight = 1.0;
+  State turned = truth();
+  turned[heading] += 2 * M_PI;
+  ContourFit near(model(), Views(), held), far(model(), Views(), held);
+  near.SetTemporalCentre(truth());
+  far.SetTemporalCentre(turned);
+  const State a = near.Run(start).x, b = far.Run(start).x;
+  EXPECT_LT((a - b).norm(), 1e-6);
+  EXPECT_LT(EndpointError(b), EndpointError(start) - 20.0);
+}
+
 // The plugin: with ocm it takes the contour method, counts its own work and never returns a
 // pose that psi scores worse than the start.
 TEST_F(ContourFitOnSyntheticFrame, ThePluginRefinesThroughTheLikelihoodsTransforms) {

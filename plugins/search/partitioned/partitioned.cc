@@ -79,7 +79,7 @@ class PartitionedSampling final : public SearchStage {
             }
           }
         } else {
-          Eigen::MatrixXd cov = o_.gamma * SampleCovariance(x, off, n);
+          Eigen::MatrixXd cov = o_.gamma * SampleCovariance(model, x, off, n);
           for (int i = 0; i < n; ++i)
             cov(i, i) += kinds[off + i] == DofKind::kTranslation ? 1.0 : 1e-4;
           Diffuse(cov, off, &x, ctx.rng());
