@@ -115,11 +115,20 @@ Eigen::MatrixXd SampleCovariance(const std::vector<State>& samples, int offset, 
 
 Eigen::MatrixXd SampleCovariance(const BodyModel& model, const std::vector<State>& samples,
                                  int offset, int count) {
+  // Only the full turns whose samples straddle +-pi are unwrapped; every other set is the plain
+  // computation, bit for bit.
   std::vector<int> turns;
-  for (int d = offset; d < offset + count; ++d) {
-    if (model.FullTurn(d)) turns.push_back(d);
+  for (int d = offset; d < offset + count && !samples.empty(); ++d) {
+    if (!model.FullTurn(d)) continue;
+    const double ref = samples.front()[d];
+    for (const State& s : samples) {
+      if (std::fabs(s[d] - ref) > M_PI) {
+        turns.push_back(d);
+        break;
+      }
+    }
   }
-  if (turns.empty() || samples.empty()) return SampleCovariance(samples, offset, count);
+  if (turns.empty()) return SampleCovariance(samples, offset, count);
   std::vector<State> unwrapped = samples;
   const State& ref = samples.front();
   for (State& s : unwrapped) {

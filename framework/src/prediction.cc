@@ -1,5 +1,7 @@
 #include "mocap/prediction.h"
 
+#include <cmath>
+
 namespace mocap {
 
 Prediction::~Prediction() = default;
@@ -32,7 +34,9 @@ class ConstantVelocity final : public Prediction {
     // A heading that crossed +-pi between the two frames moved by the short way round, not by
     // nearly a full turn.
     for (int d = 0; d < x.size(); ++d) {
-      if (model.FullTurn(d)) x[d] = last_[d] + damping_ * model.Difference(d, last_[d], before_[d]);
+      if (model.FullTurn(d) && std::fabs(last_[d] - before_[d]) > M_PI) {
+        x[d] = last_[d] + damping_ * model.Difference(d, last_[d], before_[d]);
+      }
     }
     if (!links_.empty()) {
       // Only the listed links' blocks move on; every other block stays where it was.

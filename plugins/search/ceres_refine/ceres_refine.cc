@@ -210,7 +210,7 @@ class CeresRefine final : public SearchStage {
         const ContourFitResult r = fit.Run(from);
         ctx.CountResidualEvaluations(r.residual_evaluations);
         candidates.push_back(r.x);
-        ctx.model().ReflectIntoLimits(&candidates.back());  // a heading past pi wraps
+        WrapFullTurns(ctx.model(), &candidates.back());
       }
     } else {
       candidates.push_back(RunPsi(start, ctx));
@@ -240,6 +240,18 @@ class CeresRefine final : public SearchStage {
       f[d] = 1.0 / (1.0 + r * r);
     }
     return f;
+  }
+
+  // The refinement leaves full turns unbounded: a heading past +-pi is put back into its range
+  // (only then, so that every other result is the solver's to the bit).
+  static void WrapFullTurns(const BodyModel& model, State* x) {
+    for (int d = 0; d < x->size(); ++d) {
+      if (model.FullTurn(d) &&
+          ((*x)[d] < model.lower_limits()[d] || (*x)[d] > model.upper_limits()[d])) {
+        model.ReflectIntoLimits(x);
+        return;
+      }
+    }
   }
 
   State RunPsi(const State& start, SearchContext& ctx) const {
