@@ -75,7 +75,7 @@ const std::vector<std::string>& PredictionTypes() {
   return types;
 }
 
-std::unique_ptr<Prediction> CreatePrediction(const ConfigNode& block) {
+std::unique_ptr<Prediction> CreatePrediction(const ConfigNode& block, const BodyModel* model) {
   ConfigReader r(block);
   const std::string type = r.Choice("type", "constant_position", PredictionTypes());
   double damping = 1.0;
@@ -97,6 +97,12 @@ std::unique_ptr<Prediction> CreatePrediction(const ConfigNode& block) {
     }
   }
   r.Finish();
+  for (size_t i = 0; model != nullptr && i < links.size(); ++i) {
+    if (model->LinkIndex(links[i]) < 0) {
+      throw ConfigError(list.pointer() + "/" + std::to_string(i),
+                        "the model has no link \"" + links[i] + "\"");
+    }
+  }
   if (type != "constant_position") {
     return std::make_unique<ConstantVelocity>(damping, std::move(links), list.pointer());
   }

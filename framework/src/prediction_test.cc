@@ -52,8 +52,11 @@ TEST(Prediction, TheListedLinksAloneMoveOn) {
   const int rest = static_cast<int>(x.size()) - torso.dof_count;
   EXPECT_EQ(x.tail(rest),  // the limbs: where they were
             h.PredictAfterBoth({{"type", "constant_position"}}).tail(rest));
-  // A name the model does not have is an error naming the entry, when the model is known.
-  auto p = Make({{"type", "damped_velocity"}, {"links", {"torso", "tail"}}});
+  // A name the model does not have is an error naming the entry: at once with the model, else at
+  // the first prediction.
+  const Json bad = {{"type", "damped_velocity"}, {"links", {"torso", "tail"}}};
+  EXPECT_THROW(CreatePrediction(ConfigNode(bad, "/prediction"), &h.model), ConfigError);
+  auto p = Make(bad);
   p->Reset(h.x0);
   try {
     p->Predict(h.model);

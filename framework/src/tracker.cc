@@ -65,7 +65,8 @@ Tracker::Tracker(const PluginRegistry& registry, const Json& run, const Json& mo
   }
   const Json no_prediction = Json::object();
   prediction_ = CreatePrediction(
-      ConfigNode(run.contains("prediction") ? run["prediction"] : no_prediction, "/prediction"));
+      ConfigNode(run.contains("prediction") ? run["prediction"] : no_prediction, "/prediction"),
+      model_.get());
   context_ = std::make_unique<SearchContext>(*model_, *likelihood_, seed);
   context_->SetPriorUpdate([l = likelihood_.get()](const State& x) { return l->UpdatePrior(x); });
   const Json absent;  // null: no recovery

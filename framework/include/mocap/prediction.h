@@ -38,7 +38,9 @@ class Prediction {
 //   translation carry on, the limbs, which reverse within a punch, do not).
 const std::vector<std::string>& PredictionTypes();
 
-// Reads a `prediction` block {"type": ...}; errors name the block's JSON pointer.
-std::unique_ptr<Prediction> CreatePrediction(const ConfigNode& block);
+// Reads a `prediction` block {"type": ...}; errors name the block's JSON pointer. With the model,
+// the link names of "links" are checked too (otherwise at the first Predict).
+std::unique_ptr<Prediction> CreatePrediction(const ConfigNode& block,
+                                             const BodyModel* model = nullptr);
 
 }  // namespace mocap
