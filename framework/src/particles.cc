@@ -185,6 +185,17 @@ std::vector<Eigen::Matrix3d> OrientationKeeper::WorldRotations(const BodyModel& 
   return w;
 }
 
+std::vector<Eigen::Matrix3d> OrientationKeeper::ParentFrames(const BodyModel& model,
+                                                             const State& x) {
+  const std::vector<Eigen::Matrix3d> world = WorldRotations(model, x);
+  std::vector<Eigen::Matrix3d> frame(world.size(), Eigen::Matrix3d::Identity());
+  for (size_t i = 0; i < world.size(); ++i) {
+    const int p = model.links()[i].parent;
+    if (p >= 0) frame[i] = world[p];
+  }
+  return frame;
+}
+
 void OrientationKeeper::Keep(const BodyModel& model,
                              const std::vector<Eigen::Matrix3d>& parent_frame, State* x) const {
   if (kept_.empty()) return;

@@ -84,19 +84,11 @@ TEST(OrientationKeeper, AChestTwistLeavesTheArmsPointingWhereTheyDid) {
   State before = model.DefaultPose();
   before[model.links()[kLeftUpperArm].dof_offset + 1] = 0.7;  // an arm raised forward
   before[model.links()[kRightLowerArm].dof_offset] = 1.2;
-  const auto frame_of = [&](const State& x) {
-    const std::vector<Eigen::Matrix3d> w = OrientationKeeper::WorldRotations(model, x);
-    std::vector<Eigen::Matrix3d> f(w.size(), Eigen::Matrix3d::Identity());
-    for (size_t i = 0; i < w.size(); ++i) {
-      if (model.links()[i].parent >= 0) f[i] = w[model.links()[i].parent];
-    }
-    return f;
-  };
   State twisted = before;
   twisted[model.links()[chest].dof_offset] += 0.6;  // the chest turns 0.6 rad about the spine
   twisted[model.links()[chest].dof_offset + 1] += 0.2;
   State kept = twisted;
-  keeper.Keep(model, frame_of(before), &kept);
+  keeper.Keep(model, OrientationKeeper::ParentFrames(model, before), &kept);
   const auto w0 = OrientationKeeper::WorldRotations(model, before);
   const auto w_twisted = OrientationKeeper::WorldRotations(model, twisted);
   const auto w_kept = OrientationKeeper::WorldRotations(model, kept);

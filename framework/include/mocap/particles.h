@@ -62,6 +62,9 @@ class OrientationKeeper {
 
   // World rotation of every link of x.
   static std::vector<Eigen::Matrix3d> WorldRotations(const BodyModel& model, const State& x);
+  // Per link, its parent's world rotation in x (the identity for the root): the frame in which
+  // x's blocks were chosen, as Keep takes it.
+  static std::vector<Eigen::Matrix3d> ParentFrames(const BodyModel& model, const State& x);
   // Rewrites the block of every kept link c of x so that c's world rotation is what it would be
   // under the parent rotation parent_frame[c] (the parent's world rotation when c's block was
   // chosen), with x's new parent rotation instead. Parents first, so the descendants of a kept

@@ -239,23 +239,12 @@ class AnnealingSearch final : public SearchStage {
     }
     const std::vector<Eigen::Matrix3d> frame =
         keeper_.empty() ? std::vector<Eigen::Matrix3d>()
-                        : ParentFrames(model, OrientationKeeper::WorldRotations(model, x->front()));
+                        : OrientationKeeper::ParentFrames(model, x->front());
     for (State& s : *x) {
       for (int d = 0; d < s.size(); ++d) s[d] += sd[d] * g(rng);
       keeper_.Keep(model, frame, &s);
       model.ReflectIntoLimits(&s);
     }
-  }
-
-  // Per link, its parent's rotation in `world` (the frame a kept link's block was chosen in).
-  static std::vector<Eigen::Matrix3d> ParentFrames(const BodyModel& model,
-                                                   const std::vector<Eigen::Matrix3d>& world) {
-    std::vector<Eigen::Matrix3d> frame(world.size(), Eigen::Matrix3d::Identity());
-    for (size_t i = 0; i < world.size(); ++i) {
-      const int p = model.links()[i].parent;
-      if (p >= 0) frame[i] = world[p];
-    }
-    return frame;
   }
 
   // Eq. (11) for the plain searches (one column), Eq. (12) per link for HD (L columns).
@@ -339,7 +328,7 @@ class AnnealingSearch final : public SearchStage {
     std::vector<std::vector<Eigen::Matrix3d>> frame;  // per sample, before the diffusion
     if (!keeper_.empty()) {
       for (const State& s : *x) {
-        frame.push_back(ParentFrames(model, OrientationKeeper::WorldRotations(model, s)));
+        frame.push_back(OrientationKeeper::ParentFrames(model, s));
       }
     }
     auto regularize = [&](Eigen::MatrixXd* cov, int offset) {
