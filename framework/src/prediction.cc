@@ -8,6 +8,18 @@ Prediction::~Prediction() = default;
 
 namespace {
 
+// The model's index of the i-th name of a prediction's "links"; an unknown name is an error at
+// its entry of the list.
+int ListedLink(const BodyModel& model, const std::vector<std::string>& links, size_t i,
+               const std::string& pointer) {
+  const int l = model.LinkIndex(links[i]);
+  if (l < 0) {
+    throw ConfigError(pointer + "/" + std::to_string(i),
+                      "the model has no link \"" + links[i] + "\"");
+  }
+  return l;
+}
+
 class ConstantPosition final : public Prediction {
  public:
   void Reset(const State& initial) override { last_ = initial; }
@@ -43,12 +55,7 @@ class ConstantVelocity final : public Prediction {
       State moved = x;
       x = last_;
       for (size_t i = 0; i < links_.size(); ++i) {
-        const int l = model.LinkIndex(links_[i]);
-        if (l < 0) {
-          throw ConfigError(links_pointer_ + "/" + std::to_string(i),
-                            "the model has no link \"" + links_[i] + "\"");
-        }
-        const LinkInfo& info = model.links()[l];
+        const LinkInfo& info = model.links()[ListedLink(model, links_, i, links_pointer_)];
         x.segment(info.dof_offset, info.dof_count) = moved.segment(info.dof_offset, info.dof_count);
       }
     }
@@ -98,10 +105,7 @@ std::unique_ptr<Prediction> CreatePrediction(const ConfigNode& block, const Body
   }
   r.Finish();
   for (size_t i = 0; model != nullptr && i < links.size(); ++i) {
-    if (model->LinkIndex(links[i]) < 0) {
-      throw ConfigError(list.pointer() + "/" + std::to_string(i),
-                        "the model has no link \"" + links[i] + "\"");
-    }
+    ListedLink(*model, links, i, list.pointer());
   }
   if (type != "constant_position") {
     return std::make_unique<ConstantVelocity>(damping, std::move(links), list.pointer());

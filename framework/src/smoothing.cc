@@ -35,10 +35,10 @@ State SmoothedState(const BodyModel& model, const std::vector<State>& track, int
   for (int k = -h; k <= h; ++k) {
     const State& s = track[i + k];
     for (int d = 0; d < x.size(); ++d) {
-      double v = s[d];
-      if (model.dof_kinds()[d] != DofKind::kTranslation) {
-        v = centre[d] + std::remainder(s[d] - centre[d], 2 * M_PI);
-      }
+      // Angles relative to frame i's own, so that a heading is not averaged across +-pi.
+      const double v = model.dof_kinds()[d] == DofKind::kTranslation
+                           ? s[d]
+                           : centre[d] + model.Difference(d, s[d], centre[d]);
       x[d] += w[k + h] * v;
     }
   }

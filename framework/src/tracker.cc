@@ -205,11 +205,8 @@ FrameEstimate Tracker::Search() {
   {
     Eigen::VectorXd motion = context_->recent_motion();
     if (motion.size() != x.size()) motion = Eigen::VectorXd::Zero(x.size());
-    const auto& kinds = model_->dof_kinds();
     for (int d = 0; d < x.size(); ++d) {
-      double step = x[d] - last_estimate_[d];
-      if (kinds[d] == DofKind::kRotation) step = std::remainder(step, 2 * M_PI);
-      motion[d] = 0.5 * motion[d] + 0.5 * std::fabs(step);
+      motion[d] = 0.5 * motion[d] + 0.5 * std::fabs(model_->Difference(d, x[d], last_estimate_[d]));
     }
     context_->SetRecentMotion(std::move(motion));
     last_estimate_ = x;

@@ -156,7 +156,7 @@ class AnnealingSearch final : public SearchStage {
       parents.push_back(link);
     }
     keeper_ = OrientationKeeper(model, parents);
-    link_spread_.assign(model.links().size(), -1.0);
+    joint_rad_.assign(model.StateSize(), o_.init_joint_rad);
     for (const auto& [name, rad] : o_.init_link_rad) {
       const int link = model.LinkIndex(name);
       if (link <= 0) {
@@ -164,7 +164,8 @@ class AnnealingSearch final : public SearchStage {
                           link == 0 ? "the root's spread is init_global_rad"
                                     : "the model has no link \"" + name + "\"");
       }
-      link_spread_[link] = rad;
+      const LinkInfo& info = model.links()[link];
+      for (int d = 0; d < info.dof_count; ++d) joint_rad_[info.dof_offset + d] = rad;
     }
   }
 
@@ -222,16 +223,10 @@ class AnnealingSearch final : public SearchStage {
     const int dim = static_cast<int>(x->front().size());
     std::vector<double> sd(dim);
     const Eigen::VectorXd& motion = ctx.recent_motion();
-    std::vector<double> joint_rad(dim, o_.init_joint_rad);
-    for (size_t l = 0; l < model.links().size(); ++l) {
-      const LinkInfo& info = model.links()[l];
-      if (link_spread_[l] < 0) continue;
-      for (int d = 0; d < info.dof_count; ++d) joint_rad[info.dof_offset + d] = link_spread_[l];
-    }
     for (int d = 0; d < dim; ++d) {
       sd[d] = kinds[d] == DofKind::kTranslation ? o_.init_translation_mm
               : d < root_dofs                   ? o_.init_global_rad
-                                                : joint_rad[d];
+                                                : joint_rad_[d];
       if (o_.motion_spread > 0 && motion.size() == dim) {
         sd[d] = std::max(sd[d], o_.motion_spread * motion[d]);
       }
@@ -357,7 +352,7 @@ class AnnealingSearch final : public SearchStage {
 
   AnnealingOptions o_;
   OrientationKeeper keeper_;
-  std::vector<double> link_spread_;  // per link, init_link_rad's value or -1
+  std::vector<double> joint_rad_;  // per coordinate: init_joint_rad, or init_link_rad's value
 };
 
 }  // namespace
