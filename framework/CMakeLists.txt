@@ -18,6 +18,7 @@ set(MOCAP_CORE_SOURCES
   src/decomposition.cc
   src/interfaces.cc
   src/io.cc
+  src/likelihood_sum.cc
   src/mesh.cc
   src/metric.cc
   src/particles.cc

@@ -27,6 +27,7 @@ mocap_add_fixture(null_factory mocap_model_null_factory fixtures/null_factory_pl
 mocap_add_test(integration_tests SOURCES
   registry_test.cc
   search_test.cc
+  limb_scan_test.cc
   tracking_test.cc
   likelihood_test.cc
   foreground_test.cc

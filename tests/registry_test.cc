@@ -95,7 +95,12 @@ TEST(PluginRegistry, EveryPluginConstructsWithDefaults) {
       EXPECT_EQ(DefiningLibrary(s.get()), p.file);
       auto model = registry->CreateModel("cone_body", node, "/type");
       s->Configure(*model, {true, static_cast<int>(model->links().size())});
-      EXPECT_GT(s->SamplesPerFrame(), 0);
+      // limb_scan scores no poses by the likelihood: it leaves proposals for a later stage.
+      if (p.name == "limb_scan") {
+        EXPECT_EQ(s->SamplesPerFrame(), 0);
+      } else {
+        EXPECT_GT(s->SamplesPerFrame(), 0) << p.name;
+      }
     }
   }
 }

@@ -183,6 +183,9 @@ TEST(SearchConformanceSuite, EverySearchPluginIsInTheSuite) {
     if (p.kind == "search") found.push_back(p.name);
   }
   std::sort(found.begin(), found.end());
+  // limb_scan proposes poses for a later stage and returns its start: it has no optimum of its
+  // own to find, and is tested in limb_scan_test.cc.
+  found.erase(std::remove(found.begin(), found.end(), "limb_scan"), found.end());
   EXPECT_EQ(found, SearchPlugins()) << "add new search plugins to SearchPlugins()";
 }
 
@@ -386,6 +389,39 @@ TEST(AnnealingSearch, PerLinkSpreadsAndKeptOrientationsShapeTheFirstLayer) {
             std::string::npos);
   EXPECT_NE(error({{"init_link_rad", {{"head", -1}}}}).find("init_link_rad/head"),
             std::string::npos);
+}
+
+// A mixture prediction's hypotheses: started from the prediction, the first layer is drawn
+// around each hypothesis in turn; a stage that starts elsewhere (after another stage) ignores
+// them.
+TEST(AnnealingSearch, TheFirstLayerIsDrawnAroundEachHypothesisInTurn) {
+  Fixture f;
+  State other = f.target;
+  other[3] += 0.5;  // the heading half a radian on
+  for (const char* type : {"isa", "hd_isa"}) {
+    FirstLayerRecorder lik(*f.model, f.target);
+    auto stage =
+        MakeStage(*f.registry, type, {{"layers", 1}, {"particles", 400}, {"init_global_rad", 0.01}},
+                  *f.model, lik);
+    SearchContext ctx(*f.model, lik, 5);
+    ctx.SetPrediction(f.target);
+    ctx.SetHypotheses({f.target, other});
+    stage->Run(f.target, ctx);
+    ASSERT_EQ(lik.first_.size(), 400u);
+    for (size_t j = 0; j < lik.first_.size(); ++j) {
+      const double centre = (j % 2 == 0 ? f.target : other)[3];
+      EXPECT_NEAR(lik.first_[j][3], centre, 0.06) << type << " sample " << j;
+    }
+    FirstLayerRecorder elsewhere(*f.model, f.target);
+    auto later =
+        MakeStage(*f.registry, type, {{"layers", 1}, {"particles", 400}, {"init_global_rad", 0.01}},
+                  *f.model, elsewhere);
+    SearchContext ctx2(*f.model, elsewhere, 5);
+    ctx2.SetPrediction(f.target);
+    ctx2.SetHypotheses({f.target, other});
+    later->Run(f.start, ctx2);
+    for (const State& s : elsewhere.first_) EXPECT_NEAR(s[3], f.start[3], 0.06) << type;
+  }
 }
 
 // relabel_every k: after every k-th layer but the last, the prior is updated from the current

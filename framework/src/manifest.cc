@@ -5,6 +5,7 @@
 
 #include "mocap/initialization.h"
 #include "mocap/io.h"
+#include "mocap/likelihood_sum.h"
 #include "mocap/prediction.h"
 #include "mocap/smoothing.h"
 #include "mocap/tracker.h"
@@ -54,6 +55,7 @@ TopLevel ReadTopLevel(const Json& m, bool allow_grid) {
       throw ConfigError(std::string("/") + block + "/type", "must be a string");
     }
     b.Child("options");
+    if (std::string(block) == "likelihood" && b.Has("add")) ReadLikelihoodTerms(b.Child("add"));
     b.Finish();
   }
   const ConfigNode search = r.Require("search");

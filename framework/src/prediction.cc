@@ -74,17 +74,53 @@ class ConstantVelocity final : public Prediction {
   State last_, before_;
 };
 
+class Mixture final : public Prediction {
+ public:
+  explicit Mixture(std::vector<std::unique_ptr<Prediction>> of) : of_(std::move(of)) {}
+  void Reset(const State& initial) override {
+    for (auto& p : of_) p->Reset(initial);
+  }
+  State Predict(const BodyModel& model) const override { return of_.front()->Predict(model); }
+  void Update(const State& estimate) override {
+    for (auto& p : of_) p->Update(estimate);
+  }
+  std::vector<State> Hypotheses(const BodyModel& model) const override {
+    std::vector<State> out;
+    for (const auto& p : of_) out.push_back(p->Predict(model));
+    return out;
+  }
+
+ private:
+  std::vector<std::unique_ptr<Prediction>> of_;
+};
+
 }  // namespace
 
 const std::vector<std::string>& PredictionTypes() {
   static const std::vector<std::string> types{"constant_position", "constant_velocity",
-                                              "damped_velocity"};
+                                              "damped_velocity", "mixture"};
   return types;
 }
 
 std::unique_ptr<Prediction> CreatePrediction(const ConfigNode& block, const BodyModel* model) {
   ConfigReader r(block);
   const std::string type = r.Choice("type", "constant_position", PredictionTypes());
+  if (type == "mixture") {
+    const ConfigNode list = r.Child("of");
+    if (!list.json().is_array() || list.json().size() < 2) {
+      list.Fail("must be a list of at least two prediction blocks");
+    }
+    r.Finish();
+    std::vector<std::unique_ptr<Prediction>> of;
+    for (size_t i = 0; i < list.json().size(); ++i) {
+      const ConfigNode item(list.json()[i], list.pointer() + "/" + std::to_string(i));
+      if (item.json().is_object() && item.json().value("type", "") == "mixture") {
+        throw ConfigError(item.ChildPointer("type"), "a mixture's components are not mixtures");
+      }
+      of.push_back(CreatePrediction(item, model));
+    }
+    return std::make_unique<Mixture>(std::move(of));
+  }
   double damping = 1.0;
   if (type == "damped_velocity") {
     damping = r.Double("damping", 0.5, 0, 1);

@@ -113,5 +113,51 @@ TEST(Prediction, OptionsAreCheckedWithTheirPath) {
       std::string::npos);
 }
 
+// "mixture": its prediction is the first component's, its hypotheses every component's, and each
+// component learns from the same estimates.
+TEST(Prediction, AMixtureOffersEachComponentsPrediction) {
+  History h;
+  const Json position = {{"type", "constant_position"}}, velocity = {{"type", "constant_velocity"}};
+  auto p = Make({{"type", "mixture"}, {"of", {position, velocity}}});
+  p->Reset(h.x0);
+  p->Update(h.x1);
+  EXPECT_EQ(p->Predict(h.model), h.PredictAfterBoth(position));
+  const std::vector<State> both = p->Hypotheses(h.model);
+  ASSERT_EQ(both.size(), 2u);
+  EXPECT_EQ(both[0], h.PredictAfterBoth(position));
+  EXPECT_EQ(both[1], h.PredictAfterBoth(velocity));
+  // A single model's one hypothesis is its prediction.
+  auto single = Make(velocity);
+  single->Reset(h.x0);
+  single->Update(h.x1);
+  ASSERT_EQ(single->Hypotheses(h.model).size(), 1u);
+  EXPECT_EQ(single->Hypotheses(h.model)[0], both[1]);
+}
+
+TEST(Prediction, AMixturesComponentsAreCheckedWithTheirPath) {
+  auto error = [](const Json& block) {
+    try {
+      Make(block);
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const Json position = {{"type", "constant_position"}};
+  EXPECT_NE(error({{"type", "mixture"}}).find("/prediction/of: must be a list"), std::string::npos);
+  EXPECT_NE(error({{"type", "mixture"}, {"of", {position}}}).find("/prediction/of"),
+            std::string::npos);
+  EXPECT_NE(error({{"type", "mixture"},
+                   {"of", {position, {{"type", "damped_velocity"}, {"damping", 2}}}}})
+                .find("/prediction/of/1/damping"),
+            std::string::npos);
+  EXPECT_NE(error({{"type", "mixture"}, {"of", {position, {{"type", "mixture"}}}}})
+                .find("/prediction/of/1/type"),
+            std::string::npos);
+  EXPECT_NE(error({{"type", "mixture"}, {"of", {position, position}}, {"damping", 0.5}})
+                .find("/prediction/damping"),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace mocap

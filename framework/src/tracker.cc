@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "mocap/likelihood_sum.h"
 #include "mocap/profile.h"
 
 namespace mocap {
@@ -38,6 +39,15 @@ Tracker::Tracker(const PluginRegistry& registry, const Json& run, const Json& mo
   likelihood_ = registry.CreateLikelihood(
       TypeOf(run, "likelihood"), ConfigNode(OptionsOf(run["likelihood"]), "/likelihood/options"),
       "/likelihood/type");
+  if (run["likelihood"].contains("add")) {
+    // Further terms added to the primary likelihood's costs (likelihood_sum.h).
+    std::vector<SumLikelihood::Term> terms;
+    for (const LikelihoodTermSpec& t :
+         ReadLikelihoodTerms(ConfigNode(run["likelihood"]["add"], "/likelihood/add"))) {
+      terms.emplace_back(t.weight, registry.CreateLikelihood(t.type, t.options, t.type_pointer));
+    }
+    likelihood_ = std::make_shared<SumLikelihood>(std::move(likelihood_), std::move(terms));
+  }
   const LikelihoodCapabilities caps = capabilities();
   const Json& search = run.at("search");
   if (!search.is_array() || search.empty()) {
@@ -135,6 +145,9 @@ const State& Tracker::PrepareFrame(int frame, const std::vector<cv::Mat>& images
   predicted_ = prediction_->Predict(*model_);
   context_->ResetFrameStats();
   context_->SetPrediction(predicted_);
+  std::vector<State> hypotheses = prediction_->Hypotheses(*model_);
+  if (hypotheses.size() < 2) hypotheses.clear();
+  context_->SetHypotheses(std::move(hypotheses));
   FrameInput input;
   input.frame = frame;
   input.images = images;

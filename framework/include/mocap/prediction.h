@@ -26,6 +26,9 @@ class Prediction {
   virtual State Predict(const BodyModel& model) const = 0;
   // Records the estimate of the frame just tracked.
   virtual void Update(const State& estimate) = 0;
+  // Every pose the next frame may start from, Predict's first: one for a single motion model,
+  // one per component for a "mixture" (a search may spread its first layer over them all).
+  virtual std::vector<State> Hypotheses(const BodyModel& model) const { return {Predict(model)}; }
 };
 
 // "constant_position": X-bar_t = X_{t-1} (the paper's choice).
@@ -36,6 +39,11 @@ class Prediction {
 // Both velocity predictions take "links": a list of link names whose blocks are extrapolated;
 //   every other block is predicted at its last position (e.g. ["torso"]: the body's heading and
 //   translation carry on, the limbs, which reverse within a punch, do not).
+// "mixture": {"type": "mixture", "of": [block, block, ...]}, several of the above at once.
+//   Predict is the first's (the edge prior's pose and a refinement's temporal centre);
+//   Hypotheses gives each one's, so that an annealing search draws its first layer around all
+//   of them in turn: on a motion that now carries on and now reverses (a boxer's turns), one
+//   hypothesis is near wherever the body went.
 const std::vector<std::string>& PredictionTypes();
 
 // Reads a `prediction` block {"type": ...}; errors name the block's JSON pointer. With the model,

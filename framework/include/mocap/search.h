@@ -46,6 +46,16 @@ class SearchContext {
   // every search starts, and what a temporal term of a refinement pulls towards.
   const State& prediction() const { return prediction_; }
   void SetPrediction(const State& x) { prediction_ = x; }
+  // Every pose the prediction offers as a start, the prediction first (Prediction::Hypotheses;
+  // empty when it offers only the one): a search that starts from the prediction may draw its
+  // first layer around each of them in turn.
+  const std::vector<State>& hypotheses() const { return hypotheses_; }
+  void SetHypotheses(std::vector<State> h) { hypotheses_ = std::move(h); }
+  // Poses a stage proposes beside its estimate for a later stage to try, best first (an
+  // annealing search's cheapest distinct samples of its last layer); cleared every frame. A
+  // local refinement may refine some of them as further starts.
+  const std::vector<State>& proposals() const { return proposals_; }
+  void SetProposals(std::vector<State> p) { proposals_ = std::move(p); }
   // A factor on a search's first-layer spread: 1, except while the tracker's recovery searches
   // a frame again with a wider spread.
   double spread_scale() const { return spread_scale_; }
@@ -75,6 +85,7 @@ class SearchContext {
     residual_evaluations_ = 0;
     prior_updates_ = 0;
     layer_costs_.clear();
+    proposals_.clear();
   }
 
  private:
@@ -87,6 +98,8 @@ class SearchContext {
   std::vector<Camera> cameras_;
   Eigen::VectorXd recent_motion_;
   State prediction_;
+  std::vector<State> hypotheses_;
+  std::vector<State> proposals_;
   double spread_scale_ = 1.0;
   std::function<bool(const State&)> update_prior_;
   int prior_updates_ = 0;

@@ -196,6 +196,7 @@ class AnnealingSearch final : public SearchStage {
       Mutate(model, &selected, rng);
       x.swap(selected);
     }
+    ctx.SetProposals(DistinctCheapest(model, x, costs.total));
     // Estimate: the weighted mean, per block with its own weights for HD.
     if (!kDecomposed) return WeightedMean(model, x, w.col(0));
     return BlockEstimate(model, start, x, w);
@@ -215,6 +216,31 @@ class AnnealingSearch final : public SearchStage {
     return estimate;
   }
 
+  // The last layer's samples by psi, cheapest first, each at least 0.1 rad (or 20 mm) from every
+  // one kept before it on some coordinate, at most kProposals: starts for a later refinement
+  // that the weighted mean averaged away.
+  static std::vector<State> DistinctCheapest(const BodyModel& model, const std::vector<State>& x,
+                                             const Eigen::VectorXd& cost) {
+    constexpr size_t kProposals = 8;
+    std::vector<int> order(x.size());
+    for (size_t j = 0; j < x.size(); ++j) order[j] = static_cast<int>(j);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return cost[a] < cost[b]; });
+    const auto& kinds = model.dof_kinds();
+    std::vector<State> out;
+    for (const int j : order) {
+      const bool distinct = std::all_of(out.begin(), out.end(), [&](const State& y) {
+        for (int d = 0; d < y.size(); ++d) {
+          const double limit = kinds[d] == DofKind::kTranslation ? 20.0 : 0.1;
+          if (std::fabs(model.Difference(d, x[j][d], y[d])) > limit) return true;
+        }
+        return false;
+      });
+      if (distinct) out.push_back(x[j]);
+      if (out.size() == kProposals) break;
+    }
+    return out;
+  }
+
   void InitialSpread(const BodyModel& model, const SearchContext& ctx, std::vector<State>* x,
                      std::mt19937_64& rng) const {
     std::normal_distribution<double> g(0.0, 1.0);
@@ -232,12 +258,23 @@ class AnnealingSearch final : public SearchStage {
       }
       if (ctx.spread_scale() != 1.0) sd[d] *= ctx.spread_scale();
     }
-    const std::vector<Eigen::Matrix3d> frame =
-        keeper_.empty() ? std::vector<Eigen::Matrix3d>()
-                        : OrientationKeeper::ParentFrames(model, x->front());
-    for (State& s : *x) {
+    // Started from the prediction, the particles take the prediction's hypotheses in turn (a
+    // "mixture" prediction's components; otherwise the start alone).
+    std::vector<State> centre{x->front()};
+    if (ctx.hypotheses().size() > 1 && ctx.prediction().size() == x->front().size() &&
+        x->front() == ctx.prediction()) {
+      centre = ctx.hypotheses();
+    }
+    std::vector<std::vector<Eigen::Matrix3d>> frame(centre.size());
+    for (size_t k = 0; k < centre.size() && !keeper_.empty(); ++k) {
+      frame[k] = OrientationKeeper::ParentFrames(model, centre[k]);
+    }
+    for (size_t j = 0; j < x->size(); ++j) {
+      const size_t k = j % centre.size();
+      State& s = (*x)[j];
+      s = centre[k];
       for (int d = 0; d < s.size(); ++d) s[d] += sd[d] * g(rng);
-      keeper_.Keep(model, frame, &s);
+      keeper_.Keep(model, frame[k], &s);
       model.ReflectIntoLimits(&s);
     }
   }

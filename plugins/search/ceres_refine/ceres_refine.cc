@@ -44,6 +44,12 @@ struct RefineOptions {
   // the wrong way (a chest twisted against the hips the other way round).
   Json restarts = Json::object();
   std::string restarts_pointer;
+  // contours only: further starts from the previous stage's proposals (SearchContext::proposals,
+  // e.g. an annealing search's cheapest distinct samples), the first this many; the likelihood
+  // keeps the cheapest result. For a limb that the search's weighted mean put between two
+  // places.
+  int proposals = 0;
+  std::string proposals_pointer;
 };
 
 RefineOptions ReadOptions(const ConfigNode& node) {
@@ -66,6 +72,8 @@ RefineOptions ReadOptions(const ConfigNode& node) {
                       "applies to the temporal term only (set temporal_weight > 0)");
   }
   c.contour.spacing_px = r.Double("model_spacing_px", c.contour.spacing_px, 0.25, 50);
+  o.proposals = r.Int("proposals", o.proposals, 0, 100);
+  o.proposals_pointer = node.ChildPointer("proposals");
   const ConfigNode restarts = r.Child("restarts");
   o.restarts_pointer = restarts.pointer();
   if (!restarts.json().is_null()) {
@@ -137,6 +145,9 @@ class CeresRefine final : public SearchStage {
           "ocm); set method: psi");
     }
     contours_ = o_.method == "contours" || (o_.method == "auto" && caps.distance_transforms);
+    if (o_.proposals > 0 && !contours_) {
+      throw ConfigError(o_.proposals_pointer, "proposals need the contour method");
+    }
     // The restarts' offsets, as state offsets: checked against the model's links here.
     restart_offsets_.clear();
     for (auto it = o_.restarts.begin(); it != o_.restarts.end(); ++it) {
@@ -167,7 +178,7 @@ class CeresRefine final : public SearchStage {
   // With "contours", only the final comparison: its own work is counted as residual
   // evaluations (SearchContext::CountResidualEvaluations).
   std::int64_t SamplesPerFrame() const override {
-    const auto restarts = static_cast<std::int64_t>(restart_offsets_.size());
+    const auto restarts = static_cast<std::int64_t>(restart_offsets_.size()) + o_.proposals;
     return contours_ ? 2 + restarts : Budget() + 2;
   }
   std::int64_t Budget() const {
@@ -198,9 +209,9 @@ class CeresRefine final : public SearchStage {
             {&ctx.cameras()[c], &observations[c].distance_transform, &observations[c].fragments});
       }
       ContourFit fit(ctx.model(), std::move(views), o_.contour);
-      if (ctx.prediction().size() == start.size()) {
-        fit.SetTemporalCentre(ctx.prediction(), TemporalFactors(ctx));
-      }
+      const bool temporal = ctx.prediction().size() == start.size();
+      const Eigen::VectorXd factors = temporal ? TemporalFactors(ctx) : Eigen::VectorXd();
+      if (temporal) fit.SetTemporalCentre(ctx.prediction(), factors);
       for (size_t k = 0; k <= restart_offsets_.size(); ++k) {
         State from = start;
         if (k > 0) {
@@ -208,6 +219,25 @@ class CeresRefine final : public SearchStage {
           ctx.model().ReflectIntoLimits(&from);
         }
         const ContourFitResult r = fit.Run(from);
+        ctx.CountResidualEvaluations(r.residual_evaluations);
+        candidates.push_back(r.x);
+        WrapFullTurns(ctx.model(), &candidates.back());
+      }
+      const size_t proposed = std::min<size_t>(o_.proposals, ctx.proposals().size());
+      for (size_t k = 0; k < proposed; ++k) {
+        const State& proposal = ctx.proposals()[k];
+        if (temporal) {
+          // A proposal is the hypothesis that what it changed moved there: those coordinates
+          // are not pulled back to the prediction, the others are as for the estimate.
+          Eigen::VectorXd f = factors.size() == start.size()
+                                  ? factors
+                                  : Eigen::VectorXd(Eigen::VectorXd::Ones(start.size()));
+          for (int d = 0; d < f.size(); ++d) {
+            if (proposal[d] != start[d]) f[d] = 0.0;
+          }
+          fit.SetTemporalCentre(ctx.prediction(), f);
+        }
+        const ContourFitResult r = fit.Run(proposal);
         ctx.CountResidualEvaluations(r.residual_evaluations);
         candidates.push_back(r.x);
         WrapFullTurns(ctx.model(), &candidates.back());
@@ -299,4 +329,6 @@ MOCAP_DEFINE_PLUGIN(
     "model_spacing_px (2): contours: model fragment spacing\n"
     "restarts ({}): contours: {link: [offset, ...]}, further starts with that link's block "
     "moved; psi keeps the cheapest\n"
+    "proposals (0): contours: also refine the previous stage's first N proposals, an annealing "
+    "search's cheapest distinct last-layer samples\n"
     "step_mm (4), step_rad (0.02): psi: central-difference steps")
