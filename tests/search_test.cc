@@ -399,28 +399,25 @@ TEST(AnnealingSearch, TheFirstLayerIsDrawnAroundEachHypothesisInTurn) {
   State other = f.target;
   other[3] += 0.5;  // the heading half a radian on
   for (const char* type : {"isa", "hd_isa"}) {
-    FirstLayerRecorder lik(*f.model, f.target);
-    auto stage =
-        MakeStage(*f.registry, type, {{"layers", 1}, {"particles", 400}, {"init_global_rad", 0.01}},
-                  *f.model, lik);
-    SearchContext ctx(*f.model, lik, 5);
-    ctx.SetPrediction(f.target);
-    ctx.SetHypotheses({f.target, other});
-    stage->Run(f.target, ctx);
-    ASSERT_EQ(lik.first_.size(), 400u);
-    for (size_t j = 0; j < lik.first_.size(); ++j) {
+    // The first layer of a run from `start`, with the prediction's two hypotheses.
+    auto first_layer = [&](const State& start) {
+      FirstLayerRecorder lik(*f.model, f.target);
+      auto stage =
+          MakeStage(*f.registry, type,
+                    {{"layers", 1}, {"particles", 400}, {"init_global_rad", 0.01}}, *f.model, lik);
+      SearchContext ctx(*f.model, lik, 5);
+      ctx.SetPrediction(f.target);
+      ctx.SetHypotheses({f.target, other});
+      stage->Run(start, ctx);
+      return lik.first_;
+    };
+    const std::vector<State> from_prediction = first_layer(f.target);
+    ASSERT_EQ(from_prediction.size(), 400u);
+    for (size_t j = 0; j < from_prediction.size(); ++j) {
       const double centre = (j % 2 == 0 ? f.target : other)[3];
-      EXPECT_NEAR(lik.first_[j][3], centre, 0.06) << type << " sample " << j;
+      EXPECT_NEAR(from_prediction[j][3], centre, 0.06) << type << " sample " << j;
     }
-    FirstLayerRecorder elsewhere(*f.model, f.target);
-    auto later =
-        MakeStage(*f.registry, type, {{"layers", 1}, {"particles", 400}, {"init_global_rad", 0.01}},
-                  *f.model, elsewhere);
-    SearchContext ctx2(*f.model, elsewhere, 5);
-    ctx2.SetPrediction(f.target);
-    ctx2.SetHypotheses({f.target, other});
-    later->Run(f.start, ctx2);
-    for (const State& s : elsewhere.first_) EXPECT_NEAR(s[3], f.start[3], 0.06) << type;
+    for (const State& s : first_layer(f.start)) EXPECT_NEAR(s[3], f.start[3], 0.06) << type;
   }
 }
 

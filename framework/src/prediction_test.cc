@@ -11,6 +11,16 @@ std::unique_ptr<Prediction> Make(const Json& block) {
   return CreatePrediction(ConfigNode(block, "/prediction"));
 }
 
+// The message of the error a block raises, empty if none.
+std::string ErrorOf(const Json& block) {
+  try {
+    Make(block);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
 // Two frames tracked, 10 mm and 0.02 rad of motion per frame on every coordinate.
 struct History {
   KinematicSkeleton model{BodyDimensions{}};
@@ -93,23 +103,16 @@ TEST(Prediction, AfterResetTheFirstPredictionIsTheStart) {
 }
 
 TEST(Prediction, OptionsAreCheckedWithTheirPath) {
-  auto error = [](const Json& block) {
-    try {
-      Make(block);
-    } catch (const ConfigError& e) {
-      return std::string(e.what());
-    }
-    return std::string();
-  };
-  EXPECT_NE(error({{"type", "constant_velocity"}, {"damping", 0.5}}).find("/prediction/damping"),
+  EXPECT_NE(ErrorOf({{"type", "constant_velocity"}, {"damping", 0.5}}).find("/prediction/damping"),
             std::string::npos);
-  EXPECT_NE(error({{"type", "damped_velocity"}, {"damping", 1.5}}).find("/prediction/damping"),
+  EXPECT_NE(ErrorOf({{"type", "damped_velocity"}, {"damping", 1.5}}).find("/prediction/damping"),
             std::string::npos);
-  EXPECT_NE(error({{"type", "kalman"}}).find("/prediction/type"), std::string::npos);
-  EXPECT_NE(error({{"type", "constant_position"}, {"links", {"torso"}}}).find("/prediction/links"),
-            std::string::npos);
+  EXPECT_NE(ErrorOf({{"type", "kalman"}}).find("/prediction/type"), std::string::npos);
   EXPECT_NE(
-      error({{"type", "constant_velocity"}, {"links", Json::array()}}).find("/prediction/links"),
+      ErrorOf({{"type", "constant_position"}, {"links", {"torso"}}}).find("/prediction/links"),
+      std::string::npos);
+  EXPECT_NE(
+      ErrorOf({{"type", "constant_velocity"}, {"links", Json::array()}}).find("/prediction/links"),
       std::string::npos);
 }
 
@@ -135,26 +138,19 @@ TEST(Prediction, AMixtureOffersEachComponentsPrediction) {
 }
 
 TEST(Prediction, AMixturesComponentsAreCheckedWithTheirPath) {
-  auto error = [](const Json& block) {
-    try {
-      Make(block);
-    } catch (const ConfigError& e) {
-      return std::string(e.what());
-    }
-    return std::string();
-  };
   const Json position = {{"type", "constant_position"}};
-  EXPECT_NE(error({{"type", "mixture"}}).find("/prediction/of: must be a list"), std::string::npos);
-  EXPECT_NE(error({{"type", "mixture"}, {"of", {position}}}).find("/prediction/of"),
+  EXPECT_NE(ErrorOf({{"type", "mixture"}}).find("/prediction/of: must be a list"),
             std::string::npos);
-  EXPECT_NE(error({{"type", "mixture"},
-                   {"of", {position, {{"type", "damped_velocity"}, {"damping", 2}}}}})
+  EXPECT_NE(ErrorOf({{"type", "mixture"}, {"of", {position}}}).find("/prediction/of"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf({{"type", "mixture"},
+                     {"of", {position, {{"type", "damped_velocity"}, {"damping", 2}}}}})
                 .find("/prediction/of/1/damping"),
             std::string::npos);
-  EXPECT_NE(error({{"type", "mixture"}, {"of", {position, {{"type", "mixture"}}}}})
+  EXPECT_NE(ErrorOf({{"type", "mixture"}, {"of", {position, {{"type", "mixture"}}}}})
                 .find("/prediction/of/1/type"),
             std::string::npos);
-  EXPECT_NE(error({{"type", "mixture"}, {"of", {position, position}}, {"damping", 0.5}})
+  EXPECT_NE(ErrorOf({{"type", "mixture"}, {"of", {position, position}}, {"damping", 0.5}})
                 .find("/prediction/damping"),
             std::string::npos);
 }
