@@ -172,10 +172,12 @@ TEST_F(MotionOut, ExportedBvhCsvTrcAndVideoHoldTheTrackedMotion) {
   ASSERT_EQ(c3d.frames.size(), 3u);
   ASSERT_EQ(c3d.PointCount(), kNumJoints);
   EXPECT_LT((c3d.frames[2].col(1) - pelvis).norm(), 1e-3);
-  // Nothing but the five files (no temporaries left).
+  // Nothing but the five files and export's record of them (no temporaries left).
   int files = 0;
   for (const auto& f : fs::directory_iterator(out)) files += f.path().filename() != "log";
-  EXPECT_EQ(files, 5);
+  EXPECT_EQ(files, 6);
+  EXPECT_EQ(ReadFile(out + "/.mocap_export"),
+            "tiny.bvh\ntiny.c3d\ntiny.trc\ntiny_joints.csv\ntiny_overlay.avi\n");
 }
 
 TEST_F(MotionOut, AnUnreadableFrameNamesItAndLeavesNoVideo) {
@@ -215,6 +217,27 @@ TEST_F(MotionOut, ExportOfAResultsFolderTakesEveryRunAndFormatsChoose) {
   EXPECT_TRUE(fs::exists(out + "/tiny.trc"));
   EXPECT_FALSE(fs::exists(out + "/tiny.bvh"));
   EXPECT_FALSE(fs::exists(out + "/tiny_overlay.avi"));
+}
+
+// Export replaces what it wrote itself (a second export into the same folder), never a file of
+// the user's: one such name refuses the whole export before anything is written.
+TEST_F(MotionOut, ExportNeverReplacesAFileItDidNotWrite) {
+  const std::string run = Run();
+  const std::string out = testing::FreshDir("motion_out_export_mine");
+  WriteFileAtomic(out + "/tiny_joints.csv", "mine\n");
+  const std::string command =
+      kMocap + " export " + run + " --formats csv,trc --out " + out + kPlugins;
+  EXPECT_NE(testing::Shell(command, out + "/log"), 0);
+  EXPECT_NE(Log(out).find(out + "/tiny_joints.csv: exists and was not written by mocap export"),
+            std::string::npos)
+      << Log(out);
+  EXPECT_EQ(ReadFile(out + "/tiny_joints.csv"), "mine\n");
+  EXPECT_FALSE(fs::exists(out + "/tiny.trc"));
+  fs::remove(out + "/tiny_joints.csv");
+  ASSERT_EQ(testing::Shell(command, out + "/log"), 0) << Log(out);
+  ASSERT_EQ(testing::Shell(command, out + "/log"), 0) << Log(out);  // its own files again
+  EXPECT_NE(ReadFile(out + "/tiny_joints.csv"), "mine\n");
+  EXPECT_EQ(ReadFile(out + "/.mocap_export"), "tiny.trc\ntiny_joints.csv\n");
 }
 
 // A run made with relative paths (its dataset) exports from another directory: run.json records

@@ -111,6 +111,22 @@ State ReadStateFile(const std::string& path, const BodyModel& model, int frame) 
                            (rows.empty() ? " (the file holds none)" : ""));
 }
 
+// What `mocap export` has written into a folder, one file name a line (DIR/.mocap_export): a
+// second export may replace its own files there, never a file of the user's.
+constexpr const char* kExportRecord = ".mocap_export";
+
+std::set<std::string> ExportedNames(const std::string& dir) {
+  std::set<std::string> names;
+  const std::string record = dir + "/" + kExportRecord;
+  if (!fs::exists(record)) return names;
+  std::istringstream in(ReadFile(record));
+  std::string line;
+  while (std::getline(in, line)) {
+    if (!line.empty()) names.insert(line);
+  }
+  return names;
+}
+
 std::string Frame5(int f) {
   char buf[16];
   std::snprintf(buf, sizeof(buf), "%05d", f);
@@ -274,35 +290,67 @@ int Export(const std::vector<std::string>& args) {
   }
   auto limit = common.LimitThreads();
   auto registry = common.LoadRegistry();
+  // Every run is read, and every file it would write is checked, before anything is written: a
+  // file in --out that export did not write is refused, and then nothing is written at all.
+  std::vector<RunResult> loaded;
   std::set<std::string> names;
   for (const auto& dir : runs) {
-    const RunResult r = LoadRunResult(dir, *registry);
-    const std::string name = SafeName(r.name);
+    loaded.push_back(LoadRunResult(dir, *registry));
+    const std::string name = SafeName(loaded.back().name);
     if (!names.insert(name).second) {
       throw std::runtime_error(dir + ": another run exported here is also named \"" + name +
                                "\"; export them to different --out folders");
     }
+  }
+  if (fs::exists(out) && !fs::is_directory(out)) {
+    throw std::runtime_error(out + ": is a file, not an output folder");
+  }
+  const std::vector<std::pair<std::string, std::string>> suffixes = {{"bvh", ".bvh"},
+                                                                     {"csv", "_joints.csv"},
+                                                                     {"trc", ".trc"},
+                                                                     {"c3d", ".c3d"},
+                                                                     {"video", "_overlay.avi"}};
+  std::set<std::string> exported = ExportedNames(out);
+  for (const std::string& name : names) {
+    for (const auto& [format, suffix] : suffixes) {
+      const std::string file = name + suffix;
+      if (formats.count(format) && fs::exists(out + "/" + file) && !exported.count(file)) {
+        throw std::runtime_error(out + "/" + file +
+                                 ": exists and was not written by mocap export; nothing was "
+                                 "written (move it, or choose another --out)");
+      }
+    }
+  }
+  auto wrote = [&](const std::string& file) {
+    std::cout << "wrote " << out << "/" << file << "\n";
+    if (exported.insert(file).second) {
+      std::string text;
+      for (const std::string& n : exported) text += n + "\n";
+      WriteFileAtomic(out + "/" + kExportRecord, text);
+    }
+  };
+  for (const RunResult& r : loaded) {
+    const std::string name = SafeName(r.name);
     const std::string base = out + "/" + name;
-    auto wrote = [](const std::string& path) { std::cout << "wrote " << path << "\n"; };
     if (formats.count("bvh")) {
       WriteFileAtomic(base + ".bvh", BvhText(r.motion));
-      wrote(base + ".bvh");
+      wrote(name + ".bvh");
     }
     if (formats.count("csv")) {
       WriteFileAtomic(base + "_joints.csv", JointsCsvText(r.motion));
-      wrote(base + "_joints.csv");
+      wrote(name + "_joints.csv");
     }
     if (formats.count("trc")) {
       WriteFileAtomic(base + ".trc", TrcText(r.motion, name + ".trc"));
-      wrote(base + ".trc");
+      wrote(name + ".trc");
     }
     if (formats.count("c3d")) {
       WriteC3d(base + ".c3d", MotionC3d(r.motion), C3dWriteOptions{});
-      wrote(base + ".c3d");
+      wrote(name + ".c3d");
     }
     if (formats.count("video")) {
       WriteOverlayVideo(base + "_overlay.avi", *r.sequence, r.motion);
-      wrote(base + "_overlay.avi");
+      wrote(name + "_overlay.avi");
     }
   }
   return 0;
