@@ -3,6 +3,7 @@
 #include <cmath>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <set>
 #include <sstream>
 
@@ -305,52 +306,38 @@ int Export(const std::vector<std::string>& args) {
   if (fs::exists(out) && !fs::is_directory(out)) {
     throw std::runtime_error(out + ": is a file, not an output folder");
   }
-  const std::vector<std::pair<std::string, std::string>> suffixes = {{"bvh", ".bvh"},
-                                                                     {"csv", "_joints.csv"},
-                                                                     {"trc", ".trc"},
-                                                                     {"c3d", ".c3d"},
-                                                                     {"video", "_overlay.avi"}};
+  // The file each format writes per run, the one table the check and the writes share.
+  const std::map<std::string, std::string> suffix = {{"bvh", ".bvh"},
+                                                     {"csv", "_joints.csv"},
+                                                     {"trc", ".trc"},
+                                                     {"c3d", ".c3d"},
+                                                     {"video", "_overlay.avi"}};
   std::set<std::string> exported = ExportedNames(out);
   for (const std::string& name : names) {
-    for (const auto& [format, suffix] : suffixes) {
-      const std::string file = name + suffix;
-      if (formats.count(format) && fs::exists(out + "/" + file) && !exported.count(file)) {
+    for (const std::string& format : formats) {
+      const std::string file = name + suffix.at(format);
+      if (fs::exists(out + "/" + file) && !exported.count(file)) {
         throw std::runtime_error(out + "/" + file +
                                  ": exists and was not written by mocap export; nothing was "
                                  "written (move it, or choose another --out)");
       }
     }
   }
-  auto wrote = [&](const std::string& file) {
-    std::cout << "wrote " << out << "/" << file << "\n";
-    if (exported.insert(file).second) {
-      std::string text;
-      for (const std::string& n : exported) text += n + "\n";
-      WriteFileAtomic(out + "/" + kExportRecord, text);
-    }
-  };
   for (const RunResult& r : loaded) {
     const std::string name = SafeName(r.name);
-    const std::string base = out + "/" + name;
-    if (formats.count("bvh")) {
-      WriteFileAtomic(base + ".bvh", BvhText(r.motion));
-      wrote(name + ".bvh");
-    }
-    if (formats.count("csv")) {
-      WriteFileAtomic(base + "_joints.csv", JointsCsvText(r.motion));
-      wrote(name + "_joints.csv");
-    }
-    if (formats.count("trc")) {
-      WriteFileAtomic(base + ".trc", TrcText(r.motion, name + ".trc"));
-      wrote(name + ".trc");
-    }
-    if (formats.count("c3d")) {
-      WriteC3d(base + ".c3d", MotionC3d(r.motion), C3dWriteOptions{});
-      wrote(name + ".c3d");
-    }
-    if (formats.count("video")) {
-      WriteOverlayVideo(base + "_overlay.avi", *r.sequence, r.motion);
-      wrote(name + "_overlay.avi");
+    for (const std::string& format : formats) {
+      const std::string file = name + suffix.at(format), path = out + "/" + file;
+      if (format == "bvh") WriteFileAtomic(path, BvhText(r.motion));
+      if (format == "csv") WriteFileAtomic(path, JointsCsvText(r.motion));
+      if (format == "trc") WriteFileAtomic(path, TrcText(r.motion, file));
+      if (format == "c3d") WriteC3d(path, MotionC3d(r.motion), C3dWriteOptions{});
+      if (format == "video") WriteOverlayVideo(path, *r.sequence, r.motion);
+      std::cout << "wrote " << path << "\n";
+      if (exported.insert(file).second) {
+        std::string text;
+        for (const std::string& n : exported) text += n + "\n";
+        WriteFileAtomic(out + "/" + kExportRecord, text);
+      }
     }
   }
   return 0;

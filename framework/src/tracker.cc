@@ -142,11 +142,12 @@ const State& Tracker::PrepareFrame(int frame, const std::vector<cv::Mat>& images
                              std::to_string(images.size()) + " images for " +
                              std::to_string(num_cameras_) + " cameras");
   }
-  predicted_ = prediction_->Predict(*model_);
+  // One call: the first hypothesis is the prediction (Prediction::Hypotheses).
+  std::vector<State> hypotheses = prediction_->Hypotheses(*model_);
+  predicted_ = hypotheses.front();
+  if (hypotheses.size() < 2) hypotheses.clear();
   context_->ResetFrameStats();
   context_->SetPrediction(predicted_);
-  std::vector<State> hypotheses = prediction_->Hypotheses(*model_);
-  if (hypotheses.size() < 2) hypotheses.clear();
   context_->SetHypotheses(std::move(hypotheses));
   FrameInput input;
   input.frame = frame;

@@ -86,6 +86,10 @@ class LimbScan final : public SearchStage {
                                    : "the model has no link \"" + o_.chains[i][k] + "\"");
         }
         chain.links.push_back(l);
+        const LinkInfo& info = model.links()[l];
+        for (int d = info.dof_offset; d < info.dof_offset + info.dof_count; ++d) {
+          chain.coordinates.push_back(d);
+        }
       }
       // The chain's segments: the endpoint pairs (2k, 2k + 1) whose proximal end rides on one
       // of its links.
@@ -164,13 +168,9 @@ class LimbScan final : public SearchStage {
       std::vector<std::pair<double, State>> scanned;
       for (int k = 0; k < o_.samples; ++k) {
         State x = start;
-        for (const int l : chain.links) {
-          const LinkInfo& info = model.links()[l];
-          for (int d = info.dof_offset; d < info.dof_offset + info.dof_count; ++d) {
-            std::uniform_real_distribution<double> u(model.lower_limits()[d],
-                                                     model.upper_limits()[d]);
-            x[d] = u(rng);
-          }
+        for (const int d : chain.coordinates) {
+          x[d] = std::uniform_real_distribution<double>(model.lower_limits()[d],
+                                                        model.upper_limits()[d])(rng);
         }
         scanned.emplace_back(score(x), std::move(x));
       }
@@ -184,11 +184,7 @@ class LimbScan final : public SearchStage {
         for (size_t b = 0; b < keep; ++b) {
           for (int k = 0; k < o_.local; ++k) {
             State x = scanned[b].second;
-            for (const int l : chain.links) {
-              const LinkInfo& info = model.links()[l];
-              for (int d = info.dof_offset; d < info.dof_offset + info.dof_count; ++d)
-                x[d] += g(rng);
-            }
+            for (const int d : chain.coordinates) x[d] += g(rng);
             model.ReflectIntoLimits(&x);
             scanned.emplace_back(score(x), std::move(x));
           }
@@ -208,6 +204,7 @@ class LimbScan final : public SearchStage {
  private:
   struct Chain {
     std::vector<int> links;
+    std::vector<int> coordinates;  // the state coordinates of the links' blocks
     std::vector<int> segments;
   };
   LimbScanOptions o_;
