@@ -124,6 +124,7 @@ void Tracker::Start(const State& initial, const std::string& what) {
   prediction_->Reset(initial);
   recent_costs_.clear();
   last_estimate_ = initial;
+  previous_images_.clear();
   context_->SetRecentMotion(Eigen::VectorXd::Zero(initial.size()));
   started_ = true;
 }
@@ -149,6 +150,7 @@ const State& Tracker::PrepareFrame(int frame, const std::vector<cv::Mat>& images
   context_->ResetFrameStats();
   context_->SetPrediction(predicted_);
   context_->SetHypotheses(std::move(hypotheses));
+  context_->SetImages(images, previous_images_, last_estimate_);
   FrameInput input;
   input.frame = frame;
   input.images = images;
@@ -225,6 +227,9 @@ FrameEstimate Tracker::Search() {
     context_->SetRecentMotion(std::move(motion));
     last_estimate_ = x;
   }
+  // The next frame's previous images: copies, since a caller may reuse its image buffers.
+  previous_images_.clear();
+  for (const cv::Mat& image : context_->images()) previous_images_.push_back(image.clone());
   prediction_->Update(x);
   out.estimate = std::move(x);
   out.evaluations = context_->evaluations();

@@ -32,7 +32,9 @@
 //    SearchContext's prior update (its layout).
 // 7: BodyDimensions' chest fields and SkeletonBodyModel's layout (the chest, the FK order), which
 //    model plugins derive from; links() may list a parent after its child (the chest).
-#define MOCAP_PLUGIN_ABI_VERSION 7
+// 8: SearchContext's hypotheses and proposals, and its frame images, previous images and
+//    previous estimate (its layout).
+#define MOCAP_PLUGIN_ABI_VERSION 8
 
 #define MOCAP_EXPORT __attribute__((visibility("default")))
 

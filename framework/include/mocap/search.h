@@ -56,6 +56,19 @@ class SearchContext {
   // local refinement may refine some of them as further starts.
   const std::vector<State>& proposals() const { return proposals_; }
   void SetProposals(std::vector<State> p) { proposals_ = std::move(p); }
+  // The frame's images (8-bit BGR, one per camera; Tracker::PrepareFrame) and the previous
+  // tracked frame's with its final estimate, for stages that follow the image motion from one
+  // frame to the next (optical flow). previous_images() is empty on the first frame after
+  // Tracker::Start, and previous_estimate() is then the start state.
+  const std::vector<cv::Mat>& images() const { return images_; }
+  const std::vector<cv::Mat>& previous_images() const { return previous_images_; }
+  const State& previous_estimate() const { return previous_estimate_; }
+  void SetImages(std::vector<cv::Mat> images, std::vector<cv::Mat> previous,
+                 const State& previous_estimate) {
+    images_ = std::move(images);
+    previous_images_ = std::move(previous);
+    previous_estimate_ = previous_estimate;
+  }
   // A factor on a search's first-layer spread: 1, except while the tracker's recovery searches
   // a frame again with a wider spread.
   double spread_scale() const { return spread_scale_; }
@@ -100,6 +113,8 @@ class SearchContext {
   State prediction_;
   std::vector<State> hypotheses_;
   std::vector<State> proposals_;
+  std::vector<cv::Mat> images_, previous_images_;
+  State previous_estimate_;
   double spread_scale_ = 1.0;
   std::function<bool(const State&)> update_prior_;
   int prior_updates_ = 0;

@@ -103,7 +103,8 @@ class Tracker {
   RecoveryOptions recovery_;
   // psi (and with per_link each phi_l) of the reference frames' estimates (recovery)
   std::vector<Eigen::VectorXd> recent_costs_;
-  State last_estimate_;  // for SearchContext::recent_motion
+  State last_estimate_;                   // for SearchContext::recent_motion and previous_estimate
+  std::vector<cv::Mat> previous_images_;  // the last tracked frame's (SearchContext::images)
   std::unique_ptr<SearchContext> context_;
   std::int64_t samples_per_frame_ = 0;
   int num_cameras_ = -1;
