@@ -41,7 +41,7 @@ if(MOCAP_SANITIZE)
 endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d videoio)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d videoio video)
 find_package(Boost 1.74 REQUIRED COMPONENTS program_options filesystem)
 find_package(nlohmann_json 3.2 REQUIRED)
 find_package(Ceres REQUIRED)

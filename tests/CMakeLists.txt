@@ -28,6 +28,7 @@ mocap_add_test(integration_tests SOURCES
   registry_test.cc
   search_test.cc
   limb_scan_test.cc
+  flow_test.cc
   tracking_test.cc
   likelihood_test.cc
   foreground_test.cc

@@ -95,8 +95,9 @@ TEST(PluginRegistry, EveryPluginConstructsWithDefaults) {
       EXPECT_EQ(DefiningLibrary(s.get()), p.file);
       auto model = registry->CreateModel("cone_body", node, "/type");
       s->Configure(*model, {true, static_cast<int>(model->links().size())});
-      // limb_scan scores no poses by the likelihood: it leaves proposals for a later stage.
-      if (p.name == "limb_scan") {
+      // limb_scan and flow score no poses by the likelihood: one leaves proposals for a later
+      // stage, the other follows the images' motion.
+      if (p.name == "limb_scan" || p.name == "flow") {
         EXPECT_EQ(s->SamplesPerFrame(), 0);
       } else {
         EXPECT_GT(s->SamplesPerFrame(), 0) << p.name;

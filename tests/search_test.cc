@@ -183,9 +183,11 @@ TEST(SearchConformanceSuite, EverySearchPluginIsInTheSuite) {
     if (p.kind == "search") found.push_back(p.name);
   }
   std::sort(found.begin(), found.end());
-  // limb_scan proposes poses for a later stage and returns its start: it has no optimum of its
-  // own to find, and is tested in limb_scan_test.cc.
-  found.erase(std::remove(found.begin(), found.end(), "limb_scan"), found.end());
+  // limb_scan proposes poses for a later stage and returns its start, and flow follows the
+  // motion between two frames' images: neither has an optimum of its own to find within one
+  // frame. They are tested in limb_scan_test.cc and flow_test.cc.
+  for (const char* name : {"limb_scan", "flow"})
+    found.erase(std::remove(found.begin(), found.end(), name), found.end());
   EXPECT_EQ(found, SearchPlugins()) << "add new search plugins to SearchPlugins()";
 }
 
