@@ -274,6 +274,37 @@ TEST(Bench, PrintsTheSplitAndWritesItsFiguresAsJson) {
   EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator{}), 3);
 }
 
+// A stage's own scopes nest under it in the split: the flow stage's optical flow and fit under
+// search/flow, once a camera on the second frame (the first has nothing to follow).
+TEST(Bench, NestsAStagesOwnScopes) {
+  const std::string walk = Walk();  // two frames
+  const std::string dir = testing::FreshDir("check_bench_flow");
+  Json m = Manifest(walk);
+  m["search"] = Json::array(
+      {{{"type", "flow"}}, {{"type", "isa"}, {"options", {{"layers", 2}, {"particles", 10}}}}});
+  WriteFileAtomic(dir + "/m.json", m.dump(2));
+  const int status = testing::Shell(kMocap + " bench " + dir + "/m.json --frames 2 --poses 10" +
+                                        " --threads 1 --json " + dir + "/bench.json" + kPlugins,
+                                    dir + "/log");
+  const std::string out = ReadFile(dir + "/log");
+  ASSERT_EQ(status, 0) << out;
+  const Json bench = Json::parse(ReadFile(dir + "/bench.json"));
+  const Json& c = bench["configurations"][0];
+  std::map<std::string, std::int64_t> calls;
+  std::map<std::string, std::string> parent;
+  for (const Json& s : c["split"]["stages"]) {
+    calls[s["stage"]] = s["calls"];
+    parent[s["stage"]] = s["parent"];
+  }
+  EXPECT_EQ(parent["search/flow"], "search");
+  EXPECT_EQ(parent["search/flow/dis"], "search/flow");
+  EXPECT_EQ(parent["search/flow/fit"], "search/flow");
+  EXPECT_EQ(calls["search/flow"], 2);
+  EXPECT_EQ(calls["search/flow/dis"], static_cast<std::int64_t>(c["cameras"]));
+  EXPECT_EQ(calls["search/flow/fit"], 1);
+  EXPECT_NE(out.find("(rest of search/flow)"), std::string::npos) << out;
+}
+
 // The budget a run reports is what it evaluates, for every stage, also on the 12-link body.
 TEST(Run, ReportsTheSamplesItEvaluates) {
   const std::string walk = Walk();

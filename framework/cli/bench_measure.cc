@@ -44,6 +44,9 @@ double ScopeNanoseconds() {
 // ---- The split as a tree: the scopes of the framework and the built-in likelihoods. --------
 // A stage's parent by the scopes' nesting (profile.h: inclusive), "" at the top.
 std::string DirectParent(const std::string& s) {
+  // A stage's own sub-stages are named below it ("search/flow/dis" under "search/flow").
+  const size_t last = s.rfind('/');
+  if (last != std::string::npos && s.find('/') != last) return s.substr(0, last);
   auto starts = [&s](const char* p) { return s.rfind(p, 0) == 0; };
   if (starts("prepare/")) return "prepare";
   if (starts("search/")) return "search";
@@ -124,9 +127,11 @@ Tree BuildTree(const std::vector<profile::StageTime>& stages) {
 }
 
 // A parent's time minus its children's; only meaningful when both are on the same thread(s):
-// one thread, or the stages that run on the calling thread (search and search/evaluate).
+// one thread, or the stages that run on the calling thread (search and search/evaluate, and a
+// search stage's own sub-stages such as search/flow/*).
 bool RestIsMeaningful(const std::string& parent, int threads) {
-  return threads == 1 || parent == "search";
+  return threads == 1 || parent == "search" ||
+         (parent.rfind("search/", 0) == 0 && parent != "search/evaluate");
 }
 
 double ChildrenSeconds(const Tree& t, const std::string& name) {

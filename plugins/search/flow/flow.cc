@@ -25,6 +25,7 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "mocap/plugin.h"
+#include "mocap/profile.h"
 #include "mocap/render.h"
 #include "mocap/search.h"
 
@@ -222,11 +223,27 @@ class FlowStage final : public SearchStage {
   std::int64_t SamplesPerFrame() const override { return 0; }
 
   State Run(const State& start, SearchContext& ctx) override {
+    State x;
+    {
+      profile::Scope scope("search/flow");  // mocap bench's split: the flow, then the fit
+      if (!Follow(start, ctx, &x)) return start;
+    }
+    if (o_.as_prediction) {
+      ctx.SetPrediction(x);
+      ctx.UpdatePrior(x);
+    }
+    return x;
+  }
+
+ private:
+  // The fit of step 2 from the flow of step 1 into `out`; false (and `out` untouched) when there
+  // is nothing to follow: no previous frame, or fewer than min_points points kept.
+  bool Follow(const State& start, SearchContext& ctx, State* out) {
     const std::vector<cv::Mat>& now = ctx.images();
     const std::vector<cv::Mat>& before = ctx.previous_images();
     const std::vector<Camera>& cameras = ctx.cameras();
     if (before.empty() || now.size() != cameras.size() || before.size() != cameras.size())
-      return start;  // the first frame: nothing to follow
+      return false;  // the first frame: nothing to follow
     const BodyModel& model = ctx.model();
     const State& previous = ctx.previous_estimate();
     Mesh posed = model.RestMesh();
@@ -261,8 +278,11 @@ class FlowStage final : public SearchStage {
       cv::Mat g0, g1, forward, backward;
       cv::cvtColor(before[c](box), g0, cv::COLOR_BGR2GRAY);
       cv::cvtColor(now[c](box), g1, cv::COLOR_BGR2GRAY);
-      dis_->calc(g0, g1, forward);
-      dis_->calc(g1, g0, backward);
+      {
+        profile::Scope flow_scope("search/flow/dis");
+        dis_->calc(g0, g1, forward);
+        dis_->calc(g1, g0, backward);
+      }
       const cv::Mat foreground = ctx.likelihood().Observation(static_cast<int>(c)).foreground;
       const RenderBuffers render = RasterizeMesh(posed, camera, RasterOptions{});
       const int r = static_cast<int>(std::lround(o_.inside_px));
@@ -299,7 +319,7 @@ class FlowStage final : public SearchStage {
         ++kept;
       }
     }
-    if (kept < o_.min_points) return start;
+    if (kept < o_.min_points) return false;
     if (o_.prior_weight > 0)
       problem.AddResidualBlock(new PriorResidual(model, previous, o_.prior_weight), nullptr,
                                x.data());
@@ -313,19 +333,18 @@ class FlowStage final : public SearchStage {
     options.max_num_iterations = o_.iterations;
     options.num_threads = 1;  // Kinematics is shared by the blocks
     ceres::Solver::Summary summary;
-    ceres::Solve(options, &problem, &summary);
+    {
+      profile::Scope fit_scope("search/flow/fit");
+      ceres::Solve(options, &problem, &summary);
+    }
     ctx.CountResidualEvaluations(
         static_cast<std::int64_t>(kept) *
         (summary.num_residual_evaluations + summary.num_jacobian_evaluations));
     model.ReflectIntoLimits(&x);
-    if (o_.as_prediction) {
-      ctx.SetPrediction(x);
-      ctx.UpdatePrior(x);
-    }
-    return x;
+    *out = std::move(x);
+    return true;
   }
 
- private:
   FlowOptions o_;
   std::vector<std::vector<int>> moving_;
   cv::Ptr<cv::DISOpticalFlow> dis_;
