@@ -17,6 +17,10 @@ enum class DofKind {
   kHinge,        // rad, a 1-DOF joint angle, arithmetic mean
 };
 
+// The unit in which priors, temporal terms and their options measure a coordinate: 100 mm of
+// translation weigh as 1 rad of rotation.
+inline double StateUnit(DofKind kind) { return kind == DofKind::kTranslation ? 100.0 : 1.0; }
+
 struct LinkInfo {
   std::string name;    // "torso", "head", "left_upper_arm", ...
   int parent = -1;     // index into links, -1 for the root (torso)

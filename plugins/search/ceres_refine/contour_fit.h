@@ -35,10 +35,6 @@
 
 namespace mocap {
 
-// The unit in which the prior and temporal terms (and the plugin's temporal_fade) measure a
-// coordinate: 100 mm of translation weigh as 1 rad of rotation.
-inline double StateUnit(DofKind kind) { return kind == DofKind::kTranslation ? 100.0 : 1.0; }
-
 struct ContourFitOptions {
   int rounds = 3;                // visibility and correspondences recomputed this many times
   int iterations = 10;           // Levenberg-Marquardt iterations per round

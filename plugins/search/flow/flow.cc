@@ -64,9 +64,6 @@ FlowOptions ReadOptions(const ConfigNode& node) {
   return o;
 }
 
-// 100 mm or 1 rad: the scale of one state coordinate.
-double Unit(DofKind kind) { return kind == DofKind::kTranslation ? 100.0 : 1.0; }
-
 // The forward kinematics at the solver's current state and at each coordinate moved by a small
 // step, shared by every residual block: Ceres evaluates all blocks at one state before it moves
 // (one thread), so the frames are recomputed once per state, not once per point.
@@ -75,7 +72,7 @@ class Kinematics {
   explicit Kinematics(const BodyModel& model) : model_(model) {
     const int n = model.StateSize();
     step_.resize(n);
-    for (int d = 0; d < n; ++d) step_[d] = 1e-5 * Unit(model.dof_kinds()[d]);
+    for (int d = 0; d < n; ++d) step_[d] = 1e-5 * StateUnit(model.dof_kinds()[d]);
   }
   void At(const double* x) {
     const int n = model_.StateSize();
@@ -158,12 +155,13 @@ class PriorResidual final : public ceres::CostFunction {
                 double** jacobians) const override {
     const int n = model_.StateSize();
     for (int d = 0; d < n; ++d) {
-      const double u = Unit(model_.dof_kinds()[d]);
+      const double u = StateUnit(model_.dof_kinds()[d]);
       residuals[d] = weight_ * model_.Difference(d, parameters[0][d], centre_[d]) / u;
     }
     if (jacobians && jacobians[0]) {
       std::fill(jacobians[0], jacobians[0] + n * n, 0.0);
-      for (int d = 0; d < n; ++d) jacobians[0][d * n + d] = weight_ / Unit(model_.dof_kinds()[d]);
+      for (int d = 0; d < n; ++d)
+        jacobians[0][d * n + d] = weight_ / StateUnit(model_.dof_kinds()[d]);
     }
     return true;
   }
@@ -176,12 +174,17 @@ class PriorResidual final : public ceres::CostFunction {
 
 // Points on the posed surface, about `spacing` mm apart: every triangle cut into n x n smaller
 // ones (n from its longest edge), one point at the centroid of each upright one, on the link of
-// its nearest corner. Independent of how finely the model's mesh is tessellated.
+// its nearest corner. Independent of how finely the model's mesh is tessellated. `frames` are the
+// links' frames of the pose the mesh is posed in; each point also keeps its place in its link's.
 struct SurfacePoint {
   Eigen::Vector3d world;
   int link;
+  Eigen::Vector3d local;  // in the link's frame: rigid with it
 };
-std::vector<SurfacePoint> SampleSurface(const Mesh& mesh, double spacing) {
+std::vector<SurfacePoint> SampleSurface(const Mesh& mesh, double spacing,
+                                        const std::vector<Eigen::Isometry3d>& frames) {
+  std::vector<Eigen::Isometry3d> inverse;
+  for (const Eigen::Isometry3d& f : frames) inverse.push_back(f.inverse());
   std::vector<SurfacePoint> out;
   for (const Eigen::Vector3i& t : mesh.triangles) {
     const Eigen::Vector3d a = mesh.vertices[t[0]].cast<double>(),
@@ -193,7 +196,9 @@ std::vector<SurfacePoint> SampleSurface(const Mesh& mesh, double spacing) {
       for (int j = 0; i + j < n; ++j) {
         const double wb = (i + 1.0 / 3) / n, wc = (j + 1.0 / 3) / n, wa = 1 - wb - wc;
         const int corner = wa >= wb && wa >= wc ? 0 : (wb >= wc ? 1 : 2);
-        out.push_back({wa * a + wb * b + wc * c, mesh.vertex_link[t[corner]]});
+        const Eigen::Vector3d p = wa * a + wb * b + wc * c;
+        const int link = mesh.vertex_link[t[corner]];
+        out.push_back({p, link, inverse[link] * p});
       }
     }
   }
@@ -248,8 +253,8 @@ class FlowStage final : public SearchStage {
     const State& previous = ctx.previous_estimate();
     Mesh posed = model.RestMesh();
     model.PoseMesh(previous, &posed);
-    const std::vector<Eigen::Isometry3d> frames = model.ForwardKinematics(previous);
-    const std::vector<SurfacePoint> surface = SampleSurface(posed, o_.spacing_mm);
+    const std::vector<SurfacePoint> surface =
+        SampleSurface(posed, o_.spacing_mm, model.ForwardKinematics(previous));
 
     Kinematics kin(model);
     ceres::Problem::Options problem_options;
@@ -261,14 +266,19 @@ class FlowStage final : public SearchStage {
     int kept = 0;
     for (size_t c = 0; c < cameras.size(); ++c) {
       const Camera& camera = cameras[c];
+      // Where each point is in this camera (NaN: behind it or outside the image).
+      std::vector<Eigen::Vector2d> seen(surface.size(), Eigen::Vector2d::Constant(NAN));
+      for (size_t i = 0; i < surface.size(); ++i) {
+        Eigen::Vector2d uv;
+        if (camera.Project(surface[i].world, &uv) && camera.Inside(uv)) seen[i] = uv;
+      }
       // The flow of the whole image, or of the body's region (its projected surface plus
       // margin_px) only, which is faster.
       cv::Rect box(0, 0, now[c].cols, now[c].rows);
       if (o_.margin_px >= 0) {
         cv::Rect body;
-        for (const SurfacePoint& sp : surface) {
-          Eigen::Vector2d uv;
-          if (!camera.Project(sp.world, &uv) || !camera.Inside(uv)) continue;
+        for (const Eigen::Vector2d& uv : seen) {
+          if (std::isnan(uv.x())) continue;
           body |= cv::Rect(static_cast<int>(uv.x()), static_cast<int>(uv.y()), 1, 1);
         }
         const int m = o_.margin_px;
@@ -290,11 +300,11 @@ class FlowStage final : public SearchStage {
         if (u < 0 || v < 0 || u >= render.labels.cols || v >= render.labels.rows) return -1;
         return render.labels.at<int>(v, u);
       };
-      for (const SurfacePoint& sp : surface) {
-        const int link = sp.link;
-        const Eigen::Vector3d& p = sp.world;
-        Eigen::Vector2d uv;
-        if (!camera.Project(p, &uv) || !camera.Inside(uv)) continue;
+      for (size_t i = 0; i < surface.size(); ++i) {
+        const int link = surface[i].link;
+        const Eigen::Vector3d& p = surface[i].world;
+        const Eigen::Vector2d& uv = seen[i];
+        if (std::isnan(uv.x())) continue;
         const int u = static_cast<int>(std::lround(uv.x())),
                   v = static_cast<int>(std::lround(uv.y()));
         // Seen (not behind another surface), and well inside its own link's region, where the
@@ -313,9 +323,9 @@ class FlowStage final : public SearchStage {
         const cv::Point2f b = backward.at<cv::Point2f>(tv - box.y, tu - box.x);
         if (std::hypot(f.x + b.x, f.y + b.y) > o_.fb_px) continue;
         if (!foreground.empty() && foreground.at<uint8_t>(tv, tu) == 0) continue;
-        problem.AddResidualBlock(new PointResidual(&kin, &camera, link, frames[link].inverse() * p,
-                                                   target, &moving_[link]),
-                                 new ceres::CauchyLoss(o_.sigma_px), x.data());
+        problem.AddResidualBlock(
+            new PointResidual(&kin, &camera, link, surface[i].local, target, &moving_[link]),
+            new ceres::CauchyLoss(o_.sigma_px), x.data());
         ++kept;
       }
     }
