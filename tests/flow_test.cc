@@ -79,6 +79,36 @@ TEST(FlowStage, AStartForgetsThePreviousFrame) {
   EXPECT_LT((e.estimate - seq.states()[2]).norm(), 1e-9);
 }
 
+// The flow's link support gates limb_scan (lost_below): a chain is scanned only when the flow
+// followed less than that share of one of its links' points. Not on the first frame (nothing
+// measured), not on the same images again (nothing moved, everything followed); on boxing at
+// 20 Hz the arms' points are not all followed, and with lost_below 1 their chains are scanned.
+TEST(FlowStage, LimbScanSearchesOnlyWhatTheFlowLost) {
+  FastBoxing b;
+  SequenceReader seq(b.dir);
+  // The residual evaluations of frame 0, frame 0 again, then frame 1.
+  auto run = [&](double lost_below) {
+    Json config = b.Run(Json::object());
+    if (lost_below > 0) {
+      config["search"].push_back(
+          {{"type", "limb_scan"}, {"options", {{"lost_below", lost_below}}}});
+    }
+    Tracker tracker(*b.registry, config, Json::object(), 3);
+    tracker.StartSequence(seq.cameras(), seq.Backgrounds());
+    tracker.Start(seq.states()[0]);
+    std::vector<std::int64_t> work;
+    for (const int f : {0, 0, 1})
+      work.push_back(tracker.Track(f, seq.Images(f)).residual_evaluations);
+    return work;
+  };
+  const std::vector<std::int64_t> flow = run(0), half = run(0.5), all = run(1.0);
+  EXPECT_EQ(flow[0], 0);
+  EXPECT_EQ(half[0], 0) << "nothing measured on the first frame: nothing scanned";
+  EXPECT_GT(flow[1], 0);
+  EXPECT_EQ(half[1], flow[1]) << "nothing moved, nothing lost, nothing scanned";
+  EXPECT_GT(all[2], flow[2] + 1000) << "the arms' support is below 1 at 20 Hz: scanned";
+}
+
 TEST(FlowStage, OptionsAreCheckedWithTheirPath) {
   FastBoxing b;
   auto error = [&](const Json& options) -> std::string {
@@ -92,6 +122,8 @@ TEST(FlowStage, OptionsAreCheckedWithTheirPath) {
   EXPECT_NE(error({{"preset", "slow"}}).find("/search/0/options/preset"), std::string::npos);
   EXPECT_NE(error({{"fb_px", -1}}).find("/search/0/options/fb_px"), std::string::npos);
   EXPECT_NE(error({{"flow", 1}}).find("/search/0/options/flow"), std::string::npos);
+  EXPECT_NE(error({{"support_points", 0}}).find("/search/0/options/support_points"),
+            std::string::npos);
   EXPECT_EQ(error({{"preset", "fast"}, {"as_prediction", false}}), "");
 }
 

@@ -243,6 +243,15 @@ Json RunOne(const RunSpec& run, const PluginRegistry& registry, const std::strin
     if (result.residual_evaluations > 0) {
       record["residual_evaluations"] = result.residual_evaluations;
     }
+    if (!result.link_support.empty()) {  // which links the flow followed, by name
+      Json support = Json::object();
+      const std::vector<LinkInfo>& links = tracker->model().links();
+      for (size_t l = 0; l < result.link_support.size() && l < links.size(); ++l) {
+        const double v = result.link_support[l];
+        support[links[l].name] = v < 0 ? Json() : Json(v);
+      }
+      record["link_support"] = support;
+    }
     if (m.contains("recovery")) record["recovered"] = result.recovered;
     // Diagnostics: the cost of the estimate and of the true pose (when the sequence's states fit
     // the model). truth < estimate means the search missed; truth > estimate means the

@@ -406,4 +406,30 @@ void SynthesizeContourFragments(const Mesh& mesh, const Camera& camera,
   }
 }
 
+std::vector<SurfacePoint> SampleSurface(const Mesh& mesh, double spacing,
+                                        const std::vector<Eigen::Isometry3d>& frames) {
+  std::vector<Eigen::Isometry3d> inverse;
+  for (const Eigen::Isometry3d& f : frames) inverse.push_back(f.inverse());
+  std::vector<SurfacePoint> out;
+  for (const Eigen::Vector3i& t : mesh.triangles) {
+    const Eigen::Vector3d a = mesh.vertices[t[0]].cast<double>(),
+                          b = mesh.vertices[t[1]].cast<double>(),
+                          c = mesh.vertices[t[2]].cast<double>();
+    const Eigen::Vector3d n = (b - a).cross(c - a);
+    const Eigen::Vector3d normal = n.norm() > 0 ? Eigen::Vector3d(n.normalized()) : n;
+    const double longest = std::max({(b - a).norm(), (c - b).norm(), (a - c).norm()});
+    const int cuts = std::max(1, static_cast<int>(std::ceil(longest / spacing)));
+    for (int i = 0; i < cuts; ++i) {
+      for (int j = 0; i + j < cuts; ++j) {
+        const double wb = (i + 1.0 / 3) / cuts, wc = (j + 1.0 / 3) / cuts, wa = 1 - wb - wc;
+        const int corner = wa >= wb && wa >= wc ? 0 : (wb >= wc ? 1 : 2);
+        const Eigen::Vector3d p = wa * a + wb * b + wc * c;
+        const int link = mesh.vertex_link[t[corner]];
+        out.push_back({p, link, inverse[link] * p, inverse[link].linear() * normal});
+      }
+    }
+  }
+  return out;
+}
+
 }  // namespace mocap

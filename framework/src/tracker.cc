@@ -235,6 +235,7 @@ FrameEstimate Tracker::Search() {
   out.evaluations = context_->evaluations();
   out.residual_evaluations = context_->residual_evaluations();
   out.layer_costs = context_->layer_costs();
+  out.link_support = context_->link_support();
   return out;
 }
 

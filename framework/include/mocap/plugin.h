@@ -34,7 +34,8 @@
 //    model plugins derive from; links() may list a parent after its child (the chest).
 // 8: SearchContext's hypotheses and proposals, and its frame images, previous images and
 //    previous estimate (its layout).
-#define MOCAP_PLUGIN_ABI_VERSION 8
+// 9: SearchContext's link support (its layout).
+#define MOCAP_PLUGIN_ABI_VERSION 9
 
 #define MOCAP_EXPORT __attribute__((visibility("default")))
 

@@ -133,4 +133,18 @@ void SynthesizeContourFragments(const Mesh& mesh, const Camera& camera,
 // n_f = (v1 - v0) x (v2 - v0) for every triangle (not normalised; its sign gives the facing).
 void ComputeFaceNormals(const Mesh& mesh, std::vector<Eigen::Vector3f>* normals);
 
+// Points on a posed surface, about `spacing` mm apart: every triangle cut into n x n smaller
+// ones (n from its longest edge), one point at the centroid of each upright one, on the link of
+// its nearest corner. Independent of how finely the mesh is tessellated. `frames` are the
+// links' frames of the pose the mesh is posed in (BodyModel::ForwardKinematics); each point also
+// keeps its place and its triangle's unit normal in its link's frame, where they are rigid.
+struct SurfacePoint {
+  Eigen::Vector3d world;
+  int link = 0;
+  Eigen::Vector3d local;         // in the link's frame
+  Eigen::Vector3d local_normal;  // the triangle's outward unit normal, in the link's frame
+};
+std::vector<SurfacePoint> SampleSurface(const Mesh& mesh, double spacing,
+                                        const std::vector<Eigen::Isometry3d>& frames);
+
 }  // namespace mocap

@@ -69,6 +69,13 @@ class SearchContext {
     previous_images_ = std::move(previous);
     previous_estimate_ = previous_estimate;
   }
+  // Per link, the share of its visible surface points whose image motion from the previous frame
+  // a stage could follow (the flow stage's forward-backward check), in [0, 1]; -1 where the link
+  // showed too few points to tell. Empty when no stage measured it this frame (cleared every
+  // frame). A low share says the link moved faster than the flow follows: a later stage may
+  // look for it elsewhere (limb_scan's lost_below).
+  const std::vector<double>& link_support() const { return link_support_; }
+  void SetLinkSupport(std::vector<double> support) { link_support_ = std::move(support); }
   // A factor on a search's first-layer spread: 1, except while the tracker's recovery searches
   // a frame again with a wider spread.
   double spread_scale() const { return spread_scale_; }
@@ -99,6 +106,7 @@ class SearchContext {
     prior_updates_ = 0;
     layer_costs_.clear();
     proposals_.clear();
+    link_support_.clear();
   }
 
  private:
@@ -113,6 +121,7 @@ class SearchContext {
   State prediction_;
   std::vector<State> hypotheses_;
   std::vector<State> proposals_;
+  std::vector<double> link_support_;
   std::vector<cv::Mat> images_, previous_images_;
   State previous_estimate_;
   double spread_scale_ = 1.0;

@@ -56,8 +56,11 @@ struct FrameEstimate {
   // A refinement's own residual (and Jacobian) evaluations on the image features, all stages.
   std::int64_t residual_evaluations = 0;
   std::vector<double> layer_costs;  // ensemble mean cost per layer, all stages in order
-  bool recovered = false;           // the recovery searched this frame again (RecoveryOptions)
-  double cost = 0;                  // psi of the estimate, when the recovery is on (else 0)
+  // Per link, the share of its points the flow stage followed (SearchContext::link_support);
+  // empty when no stage measured it.
+  std::vector<double> link_support;
+  bool recovered = false;  // the recovery searched this frame again (RecoveryOptions)
+  double cost = 0;         // psi of the estimate, when the recovery is on (else 0)
 };
 
 class Tracker {

@@ -43,6 +43,7 @@ struct FlowOptions {
   double prior_weight = 1.0;  // px per rad (per 100 mm) of the pull to the previous estimate
   int iterations = 30;        // Levenberg-Marquardt iterations
   int min_points = 30;        // fewer kept points: the start is returned unchanged
+  int support_points = 20;    // a link's support (SearchContext::link_support) from this many
   bool as_prediction = true;  // the fit becomes the frame's prediction
 };
 
@@ -59,6 +60,7 @@ FlowOptions ReadOptions(const ConfigNode& node) {
   o.prior_weight = r.Double("prior_weight", o.prior_weight, 0, 1e6);
   o.iterations = r.Int("iterations", o.iterations, 1, 1000);
   o.min_points = r.Int("min_points", o.min_points, 1, 1000000);
+  o.support_points = r.Int("support_points", o.support_points, 1, 1000000);
   o.as_prediction = r.Bool("as_prediction", o.as_prediction);
   r.Finish();
   return o;
@@ -172,39 +174,6 @@ class PriorResidual final : public ceres::CostFunction {
   double weight_;
 };
 
-// Points on the posed surface, about `spacing` mm apart: every triangle cut into n x n smaller
-// ones (n from its longest edge), one point at the centroid of each upright one, on the link of
-// its nearest corner. Independent of how finely the model's mesh is tessellated. `frames` are the
-// links' frames of the pose the mesh is posed in; each point also keeps its place in its link's.
-struct SurfacePoint {
-  Eigen::Vector3d world;
-  int link;
-  Eigen::Vector3d local;  // in the link's frame: rigid with it
-};
-std::vector<SurfacePoint> SampleSurface(const Mesh& mesh, double spacing,
-                                        const std::vector<Eigen::Isometry3d>& frames) {
-  std::vector<Eigen::Isometry3d> inverse;
-  for (const Eigen::Isometry3d& f : frames) inverse.push_back(f.inverse());
-  std::vector<SurfacePoint> out;
-  for (const Eigen::Vector3i& t : mesh.triangles) {
-    const Eigen::Vector3d a = mesh.vertices[t[0]].cast<double>(),
-                          b = mesh.vertices[t[1]].cast<double>(),
-                          c = mesh.vertices[t[2]].cast<double>();
-    const double longest = std::max({(b - a).norm(), (c - b).norm(), (a - c).norm()});
-    const int n = std::max(1, static_cast<int>(std::ceil(longest / spacing)));
-    for (int i = 0; i < n; ++i) {
-      for (int j = 0; i + j < n; ++j) {
-        const double wb = (i + 1.0 / 3) / n, wc = (j + 1.0 / 3) / n, wa = 1 - wb - wc;
-        const int corner = wa >= wb && wa >= wc ? 0 : (wb >= wc ? 1 : 2);
-        const Eigen::Vector3d p = wa * a + wb * b + wc * c;
-        const int link = mesh.vertex_link[t[corner]];
-        out.push_back({p, link, inverse[link] * p});
-      }
-    }
-  }
-  return out;
-}
-
 class FlowStage final : public SearchStage {
  public:
   explicit FlowStage(const ConfigNode& node) : o_(ReadOptions(node)) {}
@@ -264,6 +233,9 @@ class FlowStage final : public SearchStage {
     State x = start;
     model.ReflectIntoLimits(&x);
     int kept = 0;
+    // Per link: its points seen well inside its region (candidates), and those whose flow passed
+    // the checks (followed): the link's support.
+    std::vector<int> candidates(model.links().size(), 0), followed(model.links().size(), 0);
     for (size_t c = 0; c < cameras.size(); ++c) {
       const Camera& camera = cameras[c];
       // Where each point is in this camera (NaN: behind it or outside the image).
@@ -315,6 +287,7 @@ class FlowStage final : public SearchStage {
             label(u, v - r) != link || label(u, v + r) != link)
           continue;
         if (!box.contains(cv::Point(u, v))) continue;
+        ++candidates[link];
         const cv::Point2f f = forward.at<cv::Point2f>(v - box.y, u - box.x);
         const Eigen::Vector2d target(uv.x() + f.x, uv.y() + f.y);
         const int tu = static_cast<int>(std::lround(target.x())),
@@ -327,8 +300,15 @@ class FlowStage final : public SearchStage {
             new PointResidual(&kin, &camera, link, surface[i].local, target, &moving_[link]),
             new ceres::CauchyLoss(o_.sigma_px), x.data());
         ++kept;
+        ++followed[link];
       }
     }
+    std::vector<double> support(candidates.size(), -1.0);
+    for (size_t l = 0; l < support.size(); ++l) {
+      if (candidates[l] >= o_.support_points)
+        support[l] = static_cast<double>(followed[l]) / candidates[l];
+    }
+    ctx.SetLinkSupport(std::move(support));
     if (kept < o_.min_points) return false;
     if (o_.prior_weight > 0)
       problem.AddResidualBlock(new PriorResidual(model, previous, o_.prior_weight), nullptr,
@@ -376,4 +356,6 @@ MOCAP_DEFINE_PLUGIN(
     "reprojection errors\n"
     "prior_weight (1): px per rad (or 100 mm) of the pull to the previous estimate; iterations "
     "(30); min_points (30): below this the start is returned\n"
+    "support_points (20): a link seen at this many points gets a support, the share of them the "
+    "flow followed (limb_scan's lost_below reads it)\n"
     "as_prediction (true): the fit becomes the frame's prediction (temporal centre, edge prior)")

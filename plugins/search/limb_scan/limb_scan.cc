@@ -33,6 +33,11 @@ struct LimbScanOptions {
   int points = 8;          // points per segment
   double margin = 0.1;     // share of points a proposal must explain beyond the estimate's chain
   int scale_down = 2;      // resolution divisor of the estimate's rendered labels
+  // > 0: a chain is scanned only when one of its links has a support below this
+  // (SearchContext::link_support: the flow stage could not follow it); not when no stage
+  // measured the support (the first frame, from a start the scan would only second-guess).
+  // 0: every chain, every frame.
+  double lost_below = 0;
 };
 
 LimbScanOptions ReadOptions(const ConfigNode& node) {
@@ -66,6 +71,7 @@ LimbScanOptions ReadOptions(const ConfigNode& node) {
   o.points = r.Int("points", o.points, 1, 1000);
   o.margin = r.Double("margin", o.margin, 0, 1);
   o.scale_down = r.Int("scale_down", o.scale_down, 1, 16);
+  o.lost_below = r.Double("lost_below", o.lost_below, 0, 1);
   r.Finish();
   return o;
 }
@@ -135,6 +141,7 @@ class LimbScan final : public SearchStage {
     std::int64_t tests = 0;
     std::mt19937_64& rng = ctx.rng();
     for (const Chain& chain : chains_) {
+      if (!Lost(chain, ctx.link_support())) continue;
       auto score = [&](const State& x) {
         ++tests;
         const Endpoints e = model.ComputeEndpoints(x);
@@ -207,6 +214,13 @@ class LimbScan final : public SearchStage {
     std::vector<int> coordinates;  // the state coordinates of the links' blocks
     std::vector<int> segments;
   };
+  // Whether the chain is to be scanned this frame (lost_below).
+  bool Lost(const Chain& chain, const std::vector<double>& support) const {
+    if (o_.lost_below <= 0) return true;
+    return std::any_of(chain.links.begin(), chain.links.end(), [&](int l) {
+      return l < static_cast<int>(support.size()) && support[l] >= 0 && support[l] < o_.lost_below;
+    });
+  }
   LimbScanOptions o_;
   std::vector<Chain> chains_;
 };
@@ -224,4 +238,6 @@ MOCAP_DEFINE_PLUGIN(
     "of the best scanned again this many times with this spread, and once more with a third\n"
     "points (8): test points per segment; margin (0.1): share of points a proposal must explain "
     "beyond the estimate's own chain\n"
-    "scale_down (2): resolution divisor of the estimate's rendered labels")
+    "scale_down (2): resolution divisor of the estimate's rendered labels\n"
+    "lost_below (0): > 0, a chain is scanned only when the flow stage followed less than this "
+    "share of one of its links' points (never when nothing measured it); 0, always")
