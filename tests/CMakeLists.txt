@@ -29,6 +29,7 @@ mocap_add_test(integration_tests SOURCES
   search_test.cc
   limb_scan_test.cc
   flow_test.cc
+  appearance_test.cc
   tracking_test.cc
   likelihood_test.cc
   foreground_test.cc

@@ -166,8 +166,8 @@ TEST_P(ForegroundOnSyntheticFrame, ShadowOptionsAreCheckedAndNamed) {
             0u);
 }
 
-INSTANTIATE_TEST_SUITE_P(BothLikelihoods, ForegroundOnSyntheticFrame,
-                         ::testing::Values("ocm", "silhouette"));
+INSTANTIATE_TEST_SUITE_P(EveryLikelihood, ForegroundOnSyntheticFrame,
+                         ::testing::Values("appearance", "ocm", "silhouette"));
 
 }  // namespace
 }  // namespace mocap

@@ -22,9 +22,15 @@ namespace {
 // generator runs at static initialisation, where loading plugins is not safe.
 // EveryLikelihoodPluginIsInTheSuite keeps it complete.
 const std::vector<std::string>& LikelihoodPlugins() {
-  static const std::vector<std::string> names{"ocm", "silhouette"};
+  static const std::vector<std::string> names{"appearance", "ocm", "silhouette"};
   return names;
 }
+
+// Whether a plugin shares the observation out by the paper's edge prior (Eqs. 4-9: a prior pose
+// X-bar per frame, camera weights P(c|l), a `decompose` switch). The appearance term decomposes
+// by construction instead (every surface point is one link's), and learns its colours from the
+// first frame's prior, so the tests of those properties do not apply to it.
+bool DecomposesByTheEdgePrior(const std::string& name) { return name != "appearance"; }
 
 TEST(LikelihoodConformanceSuite, EveryLikelihoodPluginIsInTheSuite) {
   std::vector<std::string> found;
@@ -126,6 +132,7 @@ TEST_P(LikelihoodConformance, CostsDoNotDependOnThreadsOrBatch) {
 // (b) The overall cost psi depends on the frame only; the prior X-bar shapes only the per-link
 // costs (through the edge prior, Eq. 9).
 TEST_P(LikelihoodConformance, OverallCostDoesNotDependOnThePrior) {
+  if (!DecomposesByTheEdgePrior(GetParam())) GTEST_SKIP() << "learns from the first prior";
   State bad_prior = truth();
   bad_prior[0] += 150;
   bad_prior[model_->links()[model_->LinkIndex("left_upper_leg")].dof_offset + 1] += 0.6;
@@ -142,6 +149,7 @@ TEST_P(LikelihoodConformance, OverallCostDoesNotDependOnThePrior) {
 
 // (c) P(c|l) is a distribution over the cameras for every link (Eq. 5).
 TEST_P(LikelihoodConformance, CameraWeightsSumToOneOverCameras) {
+  if (!DecomposesByTheEdgePrior(GetParam())) GTEST_SKIP() << "no P(c|l)";
   auto lik = Prepared(prediction());
   ASSERT_TRUE(lik->decomposable());
   const int nc = static_cast<int>(seq_->cameras().size());
@@ -238,6 +246,7 @@ TEST_P(LikelihoodConformance, HelpMatchesTheDefaults) {
 
 // Options of the decomposition are refused without it, naming the key.
 TEST_P(LikelihoodConformance, RefusesDecompositionOptionsWithoutDecomposing) {
+  if (!DecomposesByTheEdgePrior(GetParam())) GTEST_SKIP() << "always decomposed";
   for (const Json& extra : {Json{{"temperature", 5}}, Json{{"camera_weights", "uniform"}}}) {
     Json options = {{"decompose", false}};
     options.update(extra);
@@ -257,6 +266,7 @@ TEST_P(LikelihoodConformance, RefusesDecompositionOptionsWithoutDecomposing) {
 
 // Without the decomposition: the same overall cost, no per-link costs, no camera weights.
 TEST_P(LikelihoodConformance, UndecomposedGivesTheSameOverallCost) {
+  if (!DecomposesByTheEdgePrior(GetParam())) GTEST_SKIP() << "always decomposed";
   State off = truth();
   off[1] += 60;
   const Json undecomposed = {{"decompose", false}};

@@ -1,2 +1,3 @@
+add_subdirectory(appearance)
 add_subdirectory(ocm)
 add_subdirectory(silhouette)

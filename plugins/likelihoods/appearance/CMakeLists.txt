@@ -1,0 +1,1 @@
+mocap_add_plugin(likelihood appearance appearance.cc LIBS mocap::vision)
