@@ -1,10 +1,11 @@
 // Likelihood plugin "appearance": each link's colours, learned on the first frame, against the
 // image colours under its surface. Edge and silhouette costs say where the body's outlines are,
 // not which part is which: a bare forearm laid over the shirt's edges costs as little as the
-// forearm where it is (the punches, docs/method.md §5i). The colours tell them apart. Meant as an
-// added term beside the chamfer cost:  "likelihood": {"type": "ocm", "add": [{"type":
-// "appearance", "weight": w}]}. It decomposes by construction: every surface point belongs to
-// one link, so phi_l is the mean cost of link l's points, with no edge prior (Eq. 9) needed.
+// forearm where it is (the punches, docs/method.md §3 and §5g). The colours tell them apart.
+// Meant as an added term beside the chamfer cost:  "likelihood": {"type": "ocm", "add":
+// [{"type": "appearance", "weight": w}]}. It decomposes by construction: every surface point
+// belongs to one link, so phi_l is the mean cost of link l's points, with no edge prior (Eq. 9)
+// needed.
 //
 // On the first frame after PrepareSequence, from the prior pose X-bar (the start):
 //   the mesh posed at X-bar is sampled every spacing_mm (SampleSurface), each point rigid in its
