@@ -82,10 +82,12 @@ TEST(PluginRegistry, EveryPluginConstructsWithDefaults) {
       EXPECT_FALSE(m->RestMesh().triangles.empty());
     } else if (p.kind == "likelihood") {
       // The factory never returns null (the registry throws instead): check what the defaults
-      // mean. Both likelihoods decompose by default and not when told so.
+      // mean. Every likelihood decomposes by default; those of the edge prior (Eqs. 4-9) not
+      // when told so, the appearance term always (its points are each one link's).
       auto l = registry->CreateLikelihood(p.name, node, "/type");
       EXPECT_EQ(DefiningLibrary(l.get()), p.file);
       EXPECT_TRUE(l->decomposable()) << p.name;
+      if (p.name == "appearance") continue;
       EXPECT_FALSE(
           registry->CreateLikelihood(p.name, ConfigNode(no_decomposition, "/options"), "/type")
               ->decomposable())
