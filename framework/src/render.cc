@@ -432,4 +432,18 @@ std::vector<SurfacePoint> SampleSurface(const Mesh& mesh, double spacing,
   return out;
 }
 
+bool SeenInsideLink(const RenderBuffers& render, const Camera& camera, const Eigen::Vector3d& world,
+                    int link, int u, int v, double depth_mm, int inside_px) {
+  auto label = [&](int x, int y) {
+    if (x < 0 || y < 0 || x >= render.labels.cols || y >= render.labels.rows) return -1;
+    return render.labels.at<int>(y, x);
+  };
+  if (label(u, v) != link) return false;
+  const double z = (camera.R * world + camera.T).z();
+  if (z > render.depth.at<float>(v, u) + depth_mm) return false;
+  const int r = inside_px;
+  return label(u - r, v) == link && label(u + r, v) == link && label(u, v - r) == link &&
+         label(u, v + r) == link;
+}
+
 }  // namespace mocap

@@ -147,4 +147,11 @@ struct SurfacePoint {
 std::vector<SurfacePoint> SampleSurface(const Mesh& mesh, double spacing,
                                         const std::vector<Eigen::Isometry3d>& frames);
 
+// Whether a surface point of `link` at `world`, at pixel (u, v) of `render` (RasterizeMesh of
+// the same posed mesh in `camera`), is seen (within depth_mm of the rendered depth) and well
+// inside its own link's region (the pixels inside_px left, right, above and below are the
+// link's too): its pixel shows that link, not a neighbour or the background.
+bool SeenInsideLink(const RenderBuffers& render, const Camera& camera, const Eigen::Vector3d& world,
+                    int link, int u, int v, double depth_mm, int inside_px);
+
 }  // namespace mocap

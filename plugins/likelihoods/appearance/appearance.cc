@@ -167,21 +167,13 @@ class AppearanceLikelihood final : public Likelihood {
     for (size_t c = 0; c < sequence_.cameras.size(); ++c) {
       const Camera& camera = sequence_.cameras[c];
       const RenderBuffers render = RasterizeMesh(posed, camera, RasterOptions{});
-      auto label = [&](int u, int v) {
-        if (u < 0 || v < 0 || u >= render.labels.cols || v >= render.labels.rows) return -1;
-        return render.labels.at<int>(v, u);
-      };
       for (const SurfacePoint& p : points_) {
         Eigen::Vector2d uv;
         if (!camera.Project(p.world, &uv) || !camera.Inside(uv)) continue;
         const int u = static_cast<int>(std::lround(uv.x())),
                   v = static_cast<int>(std::lround(uv.y()));
-        const double z = (camera.R * p.world + camera.T).z();
-        if (label(u, v) != p.link || z > render.depth.at<float>(v, u) + 30.0) continue;
-        constexpr int r = 3;  // well inside the link: its colour, not a neighbour's
-        if (label(u - r, v) != p.link || label(u + r, v) != p.link || label(u, v - r) != p.link ||
-            label(u, v + r) != p.link)
-          continue;
+        // Well inside the link: its colour, not a neighbour's.
+        if (!SeenInsideLink(render, camera, p.world, p.link, u, v, 30.0, 3)) continue;
         if (foreground_[c].at<uint8_t>(v, u) == 0) continue;
         samples[p.link].push_back(features_img_[c].at<cv::Vec3f>(v, u));
       }

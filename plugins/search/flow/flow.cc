@@ -268,10 +268,6 @@ class FlowStage final : public SearchStage {
       const cv::Mat foreground = ctx.likelihood().Observation(static_cast<int>(c)).foreground;
       const RenderBuffers render = RasterizeMesh(posed, camera, RasterOptions{});
       const int r = static_cast<int>(std::lround(o_.inside_px));
-      auto label = [&](int u, int v) {
-        if (u < 0 || v < 0 || u >= render.labels.cols || v >= render.labels.rows) return -1;
-        return render.labels.at<int>(v, u);
-      };
       for (size_t i = 0; i < surface.size(); ++i) {
         const int link = surface[i].link;
         const Eigen::Vector3d& p = surface[i].world;
@@ -281,11 +277,7 @@ class FlowStage final : public SearchStage {
                   v = static_cast<int>(std::lround(uv.y()));
         // Seen (not behind another surface), and well inside its own link's region, where the
         // flow is the link's and not a neighbour's or the background's.
-        const double z = (camera.R * p + camera.T).z();
-        if (z > render.depth.at<float>(v, u) + o_.depth_mm) continue;
-        if (label(u, v) != link || label(u - r, v) != link || label(u + r, v) != link ||
-            label(u, v - r) != link || label(u, v + r) != link)
-          continue;
+        if (!SeenInsideLink(render, camera, p, link, u, v, o_.depth_mm, r)) continue;
         if (!box.contains(cv::Point(u, v))) continue;
         ++candidates[link];
         const cv::Point2f f = forward.at<cv::Point2f>(v - box.y, u - box.x);
